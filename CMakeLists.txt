@@ -1,0 +1,69 @@
+# SPDX-License-Identifier: MIT
+cmake_minimum_required(VERSION 3.20)
+project(earshot VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(EARSHOT_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(EARSHOT_BENCH "Build the Google Benchmark programs" ON)
+
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(FFTW3F REQUIRED IMPORTED_TARGET fftw3f)
+pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
+pkg_check_modules(SAMPLERATE REQUIRED IMPORTED_TARGET samplerate)
+pkg_check_modules(JACK IMPORTED_TARGET jack)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+
+# -Wno-restrict: GCC 12 reports false -Wrestrict errors inside libstdc++ string concatenation at -O2/-O3
+# (GCC bug 105329); every other warning stays an error.
+set(EARSHOT_WARNINGS -Wall -Wextra -Werror -Wno-restrict)
+if(EARSHOT_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+file(GLOB_RECURSE EARSHOT_LIB_SOURCES CONFIGURE_DEPENDS src/*.cpp)
+list(FILTER EARSHOT_LIB_SOURCES EXCLUDE REGEX "src/capture/jack_.*\\.cpp$")
+add_library(earshot_core STATIC ${EARSHOT_LIB_SOURCES})
+target_include_directories(earshot_core PUBLIC include)
+target_compile_options(earshot_core PRIVATE ${EARSHOT_WARNINGS})
+target_link_libraries(earshot_core PUBLIC PkgConfig::FFTW3F PkgConfig::SNDFILE PkgConfig::SAMPLERATE
+                      nlohmann_json::nlohmann_json Threads::Threads)
+
+# Only the JACK source includes <jack/jack.h>; the core builds without an audio server.
+file(GLOB EARSHOT_JACK_SOURCES CONFIGURE_DEPENDS src/capture/jack_*.cpp)
+if(JACK_FOUND AND EARSHOT_JACK_SOURCES)
+  add_library(earshot_jack STATIC ${EARSHOT_JACK_SOURCES})
+  target_compile_options(earshot_jack PRIVATE ${EARSHOT_WARNINGS})
+  target_link_libraries(earshot_jack PUBLIC earshot_core PkgConfig::JACK)
+  target_compile_definitions(earshot_jack PUBLIC EARSHOT_HAVE_JACK=1)
+endif()
+
+# The embedded default configuration is configs/roman.conf, compiled in so `earshot demo` needs no files.
+file(READ ${PROJECT_SOURCE_DIR}/configs/roman.conf EARSHOT_DEFAULT_CONF)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/configs/roman.conf)
+configure_file(apps/earshot/default_config.hpp.in ${CMAKE_BINARY_DIR}/generated/earshot/default_config.hpp @ONLY)
+
+file(GLOB EARSHOT_APP_SOURCES CONFIGURE_DEPENDS apps/earshot/*.cpp)
+add_executable(earshot ${EARSHOT_APP_SOURCES})
+target_include_directories(earshot PRIVATE ${CMAKE_BINARY_DIR}/generated)
+target_compile_options(earshot PRIVATE ${EARSHOT_WARNINGS})
+target_link_libraries(earshot PRIVATE earshot_core CLI11::CLI11)
+if(TARGET earshot_jack)
+  target_link_libraries(earshot PRIVATE earshot_jack)
+endif()
+set_target_properties(earshot PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+enable_testing()
+add_subdirectory(tests)
+if(EARSHOT_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,34 @@
+// SPDX-License-Identifier: MIT
+// The subcommands of the earshot program. Each returns the process exit code; errors are thrown as
+// earshot::input_error (exit 2) or runtime_failure (exit 1) and printed by main().
+#pragma once
+
+#include <atomic>
+#include <string>
+
+namespace earshot::cli {
+
+struct run_args {
+  std::string config, input, output = "-", jack_server, connect, bind = "127.0.0.1";
+  bool jack = false, sector_maps = false, resample = false, realtime = false, print_config = false,
+       no_progress = false;
+  int serve_port = 0;
+};
+struct simulate_args {
+  std::string config, scene, output, truth;
+};
+struct eval_args {
+  std::string truth, estimates, config;
+  bool json = false, azimuth_only = false;
+};
+struct demo_args {
+  std::string output_dir = "demo-output";
+  bool realtime = false, no_view = false, no_serve = false;
+};
+
+int command_run(const run_args& a, const std::atomic<bool>& stop);
+int command_simulate(const simulate_args& a);
+int command_eval(const eval_args& a);
+int command_demo(const demo_args& a, const std::atomic<bool>& stop);
+
+}  // namespace earshot::cli

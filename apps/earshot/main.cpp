@@ -1,0 +1,103 @@
+// SPDX-License-Identifier: MIT
+// The earshot command-line program: run, simulate, eval, demo (DESIGN.md "Commands").
+// Exit codes: 0 at a clean end (or SIGINT/SIGTERM handled), 2 for usage, config and input-file errors,
+// 1 for runtime failures.
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+
+#include "commands.hpp"
+#include "earshot/core/error.hpp"
+
+namespace {
+std::atomic<bool> stop_requested{false};
+void on_signal(int) { stop_requested.store(true); }
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace earshot::cli;
+  CLI::App app{"earshot: 3D sound source localization for robots (SRP-PHAT over concentric spheres)"};
+  app.require_subcommand(1);
+  app.set_help_all_flag("--help-all", "Help for every command");
+
+  run_args run;
+  auto* run_cmd = app.add_subcommand("run", "Localize sound sources in a recording (or live from JACK)");
+  run_cmd->add_option("--config", run.config, "Configuration file (brace syntax; see docs/config.md)")->required();
+  auto* input_opt = run_cmd->add_option("--input", run.input, "Multichannel WAV or FLAC file, one channel per microphone");
+  auto* jack_opt = run_cmd->add_flag("--jack", run.jack, "Capture live from the JACK audio server");
+  input_opt->excludes(jack_opt);
+  run_cmd->add_option("--jack-server", run.jack_server, "JACK server name (default: the usual one)");
+  run_cmd->add_option("--connect", run.connect, "JACK ports to connect to earshot's inputs (comma list or pattern)");
+  run_cmd->add_option("--output", run.output, "JSON Lines output file, - for standard output")->capture_default_str();
+  run_cmd->add_flag("--sector-maps", run.sector_maps, "Add the sector maps to every frame line");
+  run_cmd->add_flag("--resample", run.resample, "Convert an input at another sample rate (libsamplerate)");
+  run_cmd->add_flag("--realtime", run.realtime, "Pace a file at the speed of its audio");
+  run_cmd->add_flag("--print-config", run.print_config, "Print the effective settings and exit");
+  run_cmd->add_flag("--no-progress", run.no_progress, "No progress on stderr");
+  run_cmd->add_option("--serve", run.serve_port, "Serve the viewer and streams on this port");
+  run_cmd->add_option("--bind", run.bind, "Address to serve on")->capture_default_str();
+
+  simulate_args sim;
+  auto* sim_cmd = app.add_subcommand("simulate", "Render a simulated scene to a multichannel file and its truth");
+  sim_cmd->add_option("--config", sim.config, "Configuration file (the array and sample rate)")->required();
+  sim_cmd->add_option("--scene", sim.scene, "Scene file (brace syntax; see docs/scene.md)")->required();
+  sim_cmd->add_option("--output", sim.output, "Audio file to write (.wav float or .flac 24-bit)")->required();
+  sim_cmd->add_option("--truth", sim.truth, "Truth JSON to write")->required();
+
+  eval_args ev;
+  auto* eval_cmd = app.add_subcommand("eval", "Score a run's output against a simulator truth");
+  eval_cmd->add_option("--truth", ev.truth, "Truth JSON from earshot simulate")->required();
+  eval_cmd->add_option("--estimates", ev.estimates, "JSON Lines from earshot run")->required();
+  eval_cmd->add_option("--config", ev.config, "Config of the run (enables the right-sphere share)");
+  eval_cmd->add_flag("--json", ev.json, "Machine-readable output");
+  eval_cmd->add_flag("--azimuth-only", ev.azimuth_only, "Score azimuth only (planar arrays: up/down ambiguity)");
+
+  demo_args demo;
+  auto* demo_cmd = app.add_subcommand("demo", "The embedded default: the paper's third experiment, simulated and localized");
+  demo_cmd->add_option("--output-dir", demo.output_dir, "Where to keep the demo's audio, truth and output")->capture_default_str();
+  demo_cmd->add_flag("--realtime", demo.realtime, "Run at the speed of the audio");
+  demo_cmd->add_flag("--no-view", demo.no_view, "No live terminal view");
+  demo_cmd->add_flag("--no-serve", demo.no_serve, "Do not start the viewer server");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return 2;
+  }
+
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  std::signal(SIGPIPE, SIG_IGN);
+  try {
+    if (*run_cmd) {
+      if (!run.print_config && run.input.empty() && !run.jack) {
+        std::cerr << "earshot run: give --input FILE or --jack\n";
+        return 2;
+      }
+      return command_run(run, stop_requested);
+    }
+    if (*sim_cmd) return command_simulate(sim);
+    if (*eval_cmd) return command_eval(ev);
+    if (*demo_cmd) return command_demo(demo, stop_requested);
+  } catch (const earshot::input_error& e) {
+    for (const auto& p : e.problems()) std::cerr << "earshot: error: " << p.to_string() << "\n";
+    return 2;
+  } catch (const earshot::runtime_failure& e) {
+    std::cerr << "earshot: failure: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "earshot: failure: " << e.what() << "\n";
+    return 1;
+  }
+  return 2;
+}

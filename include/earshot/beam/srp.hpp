@@ -1,0 +1,97 @@
+// SPDX-License-Identifier: MIT
+// Steered response power (paper section 2, eqs. 1-5; ref. [6]) for every grid point of one frame.
+//
+// Frequency domain (srp_frequency, the default): each channel's spectrum is weighted
+//   W_i(k) = g_i(k) X_i(k) / |X_i(k)|^beta        (beta = 1: PHAT, 0: none, else PHAT-beta)
+// where g are the filter stage's gains; the cross-spectra W_i W_j* of all pairs go back to cross-correlations
+// R_ij by inverse FFT (eq. 5), which are upsampled around lag 0 by windowed-sinc interpolation; the energy of a
+// point p is the sum over pairs of R_ij at that point's TDOA tau_ij(p) (eq. 4 without its constant), read with
+// linear interpolation on the upsampled lags. Energies are divided by S = sum over pairs and band bins of
+// 2 |W_i W_j*|, so they lie in [-1, 1] (1: all pairs perfectly coherent at the point's delays).
+//
+// Time domain (srp_time, the reference): delay-and-sum of the same weighted signals (eqs. 1-2), with fractional
+// delays quantised to 1/8 sample, E = sum_n y(n)^2, reported as (E - K) / 2 on the same scale as the frequency
+// domain. Costs O(points x frame x mics): slow, for checks.
+//
+// process() of both is noexcept and allocation-free.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "earshot/beam/grid.hpp"
+#include "earshot/beam/tdoa.hpp"
+#include "earshot/config/settings.hpp"
+#include "earshot/core/blocks.hpp"
+#include "earshot/dsp/fft.hpp"
+#include "earshot/dsp/front_end.hpp"
+
+namespace earshot {
+
+/// Shared by both domains: the weighted channel spectra and the normalisation.
+class spectral_weighting {
+ public:
+  spectral_weighting(const settings& s);
+  /// Fills weighted() and returns S (see above) through scale(), and the noise sigma.
+  void process(const spectra& in) noexcept;
+  const std::vector<cfloat>& weighted() const noexcept { return w_; }
+  const cfloat* channel(int c) const noexcept { return w_.data() + static_cast<std::size_t>(c) * num_bins_; }
+  double scale() const noexcept { return scale_; }
+  float noise_sigma() const noexcept { return noise_sigma_; }
+  bin_range band() const noexcept { return band_; }
+  int num_bins() const noexcept { return num_bins_; }
+
+ private:
+  int num_channels_, num_bins_;
+  bin_range band_;
+  double beta_;
+  std::vector<cfloat> w_;
+  std::vector<float> mag_;  // |W_i(k)|
+  double scale_ = 0;
+  float noise_sigma_ = 0;
+};
+
+class srp_frequency {
+ public:
+  srp_frequency(const settings& s, const tdoa_table& tdoa);
+  void process(const spectra& in, energy_map& out) noexcept;
+  /// The upsampled cross-correlation of pair q at lag tau (samples), as used for the map (for tests).
+  float correlation_at(std::size_t q, float tau) const noexcept;
+
+ private:
+  struct tap {
+    std::uint32_t index;
+    float frac;
+  };
+  int num_channels_, frame_samples_, num_pairs_;
+  std::vector<std::pair<int, int>> pairs_;
+  spectral_weighting weighting_;
+  inverse_real_fft ifft_;
+  int max_lag_;      // lags [-max_lag_, max_lag_] are kept
+  int up_;           // upsampling factor
+  int half_taps_;    // interpolation kernel half length
+  int row_;          // upsampled values per pair
+  std::vector<float> kernel_;  // up_ phases x 2 half_taps_
+  std::vector<float> upsampled_;  // num_pairs x row_
+  std::vector<tap> taps_;         // num_points x num_pairs
+  std::size_t num_points_;
+};
+
+class srp_time {
+ public:
+  srp_time(const settings& s, const sphere_grid& grid);
+  void process(const spectra& in, energy_map& out) noexcept;
+
+ private:
+  static constexpr int phases = 8;
+  int num_channels_, frame_samples_;
+  spectral_weighting weighting_;
+  inverse_real_fft ifft_;              // num_channels * phases signals
+  std::vector<std::int32_t> shift_;    // num_points x num_channels: whole-sample advance
+  std::vector<std::uint8_t> phase_;    // num_points x num_channels: fractional advance in 1/8 samples
+  std::vector<float> sum_;
+  std::size_t num_points_;
+};
+
+}  // namespace earshot

@@ -1,0 +1,75 @@
+// SPDX-License-Identifier: MIT
+// The effective, validated configuration of a run. Every key, its block and its default are documented in
+// docs/config.md; the paper's keys (blocks jack{} and refinement_count{}) are accepted exactly as written in
+// seed-paper.txt Fig. 2, and a file holding only those two blocks runs as it is.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "earshot/config/tree.hpp"
+#include "earshot/core/geometry.hpp"
+
+namespace earshot {
+
+enum class beam_domain { frequency, time };
+enum class weighting_kind { phat, none, phat_beta };
+
+struct settings {
+  std::string source_file;  ///< where the settings came from (for messages)
+
+  // jack{} (paper)
+  int num_channels = 0;           ///< jack.max_number_of_channel
+  int frame_samples = 4096;       ///< jack.capture_buffer_size: samples per analysis frame
+  double sample_rate_hz = 48000;  ///< jack.sample_rate
+  std::vector<vec3> mic_positions_m;  ///< jack.micro_N.posx/posy/posz, as written (config frame)
+  std::vector<std::string> input_port_names;   ///< jack_ports.input_N, default in_N
+  std::vector<std::string> output_port_names;  ///< jack_ports.output_N, default out_N
+  bool passthrough_filtered = false;           ///< jack_ports.passthrough: raw|filtered
+
+  // refinement_count{} (paper)
+  std::vector<double> radii_m;  ///< refinement_count.refinement_distance_N.refinement_distance
+
+  // array{}
+  bool origin_is_centroid = true;  ///< array.origin: centroid|config
+  // frames{}
+  double hop_ms = 50.0;  ///< frames.hop_ms
+  int hop_samples = 2400;  ///< derived: round(hop_ms * sample_rate / 1000)
+  // grid{}
+  int recursion_depth = 4;  ///< grid.recursion_depth: icosahedron subdivisions (10*4^d+2 points per sphere)
+  // propagation{}
+  double speed_of_sound_m_s = 343.0;  ///< propagation.speed_of_sound
+  // filter{}
+  double band_low_hz = 100.0;    ///< filter.band_low_hz
+  double band_high_hz = 8000.0;  ///< filter.band_high_hz
+  bool noise_reduction = false;  ///< filter.noise_reduction: on|off
+  // beamformer{}
+  beam_domain domain = beam_domain::frequency;  ///< beamformer.domain: frequency|time
+  weighting_kind weighting = weighting_kind::phat;  ///< beamformer.weighting: phat|none|phat_beta
+  double phat_beta = 0.8;        ///< beamformer.phat_beta: exponent used by phat_beta (0 = none, 1 = phat)
+  int interpolation = 4;         ///< beamformer.interpolation: upsampling of the cross-correlations
+  // activity{}
+  double activity_threshold_sigma = 6.0;  ///< activity.threshold_sigma: peak vs. uncorrelated-noise level
+  double activity_floor_window_s = 20.0;  ///< activity.floor_window_s: span of the adaptive noise floor
+  double activity_floor_ratio = 1.5;      ///< activity.floor_ratio: peak must exceed floor times this
+  // average{}
+  int average_frames = 20;  ///< average.n (paper n)
+  int average_points = 20;  ///< average.l (paper l)
+  // sector_map{}
+  int sectors = 36;                              ///< sector_map.sectors
+  double sector_alpha = 0.5;                     ///< sector_map.alpha (eq. 6 update factor)
+  std::vector<double> sector_heights_m{0.0, 0.5, -0.5};  ///< sector_map.height_N.height
+
+  /// Microphone positions in the array frame (origin moved to the centroid when origin is centroid).
+  std::vector<vec3> mics_array_frame() const;
+  int num_pairs() const noexcept { return num_channels * (num_channels - 1) / 2; }
+};
+
+/// Builds settings from a parsed tree, validating everything; throws input_error listing every problem.
+settings settings_from_tree(const config::node& root, const std::string& file_name);
+/// parse_file + settings_from_tree.
+settings load_settings(const std::string& path);
+/// The effective settings in the same brace syntax, every key written out (for --print-config).
+std::string to_config_text(const settings& s);
+
+}  // namespace earshot

@@ -1,0 +1,42 @@
+// SPDX-License-Identifier: MIT
+// JSON Lines output (DESIGN.md "Output"): one object per line, written with nlohmann::json, each line whole,
+// flushed per line when the destination is a pipe, socket or terminal. Frame, stats and end objects are built
+// here so every writer (file runs, JACK, the network stream) emits the same lines. Not real-time code.
+#pragma once
+
+#include <cstdio>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "earshot/pipeline/pipeline.hpp"
+
+namespace earshot {
+
+class line_writer {
+ public:
+  /// "-" writes to standard output. Throws runtime_failure when the file cannot be created.
+  explicit line_writer(const std::string& path);
+  ~line_writer();
+  line_writer(const line_writer&) = delete;
+  line_writer& operator=(const line_writer&) = delete;
+  /// Writes one line; throws runtime_failure when the destination fails (disk full, closed pipe).
+  void write(const nlohmann::json& line);
+  void flush();
+  const std::string& path() const noexcept { return path_; }
+
+ private:
+  std::string path_;
+  std::FILE* file_;
+  bool owned_, flush_each_;
+};
+
+/// Rounds for output: positions to 0.1 mm, angles to 0.01 degree.
+double round_to(double x, double step) noexcept;
+
+/// A point as {"x","y","z","azimuth","elevation","distance"}.
+nlohmann::json point_json(const located_point& p);
+/// The frame line; sector maps only when `maps` is given.
+nlohmann::json frame_json(const frame_result& r, const sector_mapper* maps);
+
+}  // namespace earshot

@@ -1,0 +1,73 @@
+// SPDX-License-Identifier: MIT
+// The one explicit pipeline (DESIGN.md "Stages as value types, wired in one function"): for one analysis frame,
+// stft -> band filter -> SRP (frequency or time domain) -> peak -> activity -> two-step average -> sector maps.
+// Deterministic; times each stage. process() is noexcept and allocation-free after construction (real-time
+// safe apart from the time-domain beamformer's cost).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "earshot/beam/grid.hpp"
+#include "earshot/beam/srp.hpp"
+#include "earshot/beam/tdoa.hpp"
+#include "earshot/config/settings.hpp"
+#include "earshot/core/blocks.hpp"
+#include "earshot/dsp/front_end.hpp"
+#include "earshot/post/post.hpp"
+
+namespace earshot {
+
+struct frame_result {
+  std::int64_t frame = 0;
+  double t_s = 0;  ///< centre of the frame, seconds from the start of the input
+  bool active = false;
+  activity_result activity;
+  located_point peak;
+  float peak_energy = 0;
+  std::size_t peak_index = 0;
+  bool has_estimate = false;
+  located_point estimate;
+  bool padded = false, gap = false;
+};
+
+enum class stage { stft, filter, beamformer, peak, activity, average, sector_maps, count };
+const char* stage_name(stage s) noexcept;
+
+class pipeline {
+ public:
+  explicit pipeline(const settings& s);
+  void process(const audio_frame& in, frame_result& out) noexcept;
+
+  const settings& config() const noexcept { return settings_; }
+  const sphere_grid& grid() const noexcept { return grid_; }
+  const tdoa_table& tdoa() const noexcept { return tdoa_; }
+  const energy_map& energies() const noexcept { return map_; }
+  const spectra& last_spectra() const noexcept { return spectra_; }
+  const sector_mapper& sectors() const noexcept { return sectors_; }
+  /// Accumulated seconds per stage since construction.
+  const std::array<double, static_cast<std::size_t>(stage::count)>& stage_seconds() const noexcept {
+    return stage_seconds_;
+  }
+  std::int64_t frames_processed() const noexcept { return frames_; }
+
+ private:
+  settings settings_;
+  sphere_grid grid_;
+  tdoa_table tdoa_;
+  stft stft_;
+  band_filter band_;
+  std::unique_ptr<srp_frequency> srp_f_;
+  std::unique_ptr<srp_time> srp_t_;
+  activity_detector activity_;
+  two_step_average average_;
+  sector_mapper sectors_;
+  spectra spectra_;
+  energy_map map_;
+  std::array<double, static_cast<std::size_t>(stage::count)> stage_seconds_{};
+  std::int64_t frames_ = 0;
+};
+
+}  // namespace earshot

@@ -1,0 +1,39 @@
+// SPDX-License-Identifier: MIT
+#include "earshot/core/error.hpp"
+
+namespace earshot {
+
+std::string diagnostic::to_string() const {
+  // Built with append(): GCC 12 warns falsely (-Wrestrict) on chains of operator+ with to_string.
+  std::string s = file.empty() ? std::string("<input>") : file;
+  if (line > 0) {
+    s.append(":").append(std::to_string(line));
+    if (column > 0) s.append(":").append(std::to_string(column));
+  }
+  s.append(": ");
+  if (!key_path.empty()) {
+    s.append(key_path);
+    if (!value.empty()) s.append(" = ").append(value);
+    s.append(": ");
+  } else if (!value.empty()) {
+    s.append("'").append(value).append("': ");
+  }
+  s.append(message);
+  return s;
+}
+
+namespace {
+std::string join(const std::vector<diagnostic>& problems) {
+  std::string s;
+  for (const auto& p : problems) {
+    if (!s.empty()) s += "\n";
+    s += p.to_string();
+  }
+  return s;
+}
+}  // namespace
+
+input_error::input_error(std::vector<diagnostic> problems)
+    : std::runtime_error(join(problems)), problems_(std::move(problems)) {}
+
+}  // namespace earshot

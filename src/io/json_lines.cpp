@@ -1,0 +1,94 @@
+// SPDX-License-Identifier: MIT
+#include "earshot/io/json_lines.hpp"
+
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+
+#include "earshot/core/error.hpp"
+
+namespace earshot {
+
+line_writer::line_writer(const std::string& path) : path_(path) {
+  if (path == "-") {
+    file_ = stdout;
+    owned_ = false;
+  } else {
+    file_ = std::fopen(path.c_str(), "w");
+    if (!file_) throw runtime_failure("cannot create the output file " + path + ": " + std::strerror(errno));
+    owned_ = true;
+  }
+  struct stat st {};
+  const int fd = fileno(file_);
+  flush_each_ = isatty(fd) || (fstat(fd, &st) == 0 && (S_ISFIFO(st.st_mode) || S_ISSOCK(st.st_mode)));
+}
+
+line_writer::~line_writer() {
+  if (owned_)
+    std::fclose(file_);
+  else
+    std::fflush(file_);
+}
+
+void line_writer::write(const nlohmann::json& line) {
+  std::string text = line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  text.push_back('\n');
+  if (std::fwrite(text.data(), 1, text.size(), file_) != text.size())
+    throw runtime_failure("cannot write to " + (path_ == "-" ? std::string("standard output") : path_) + ": " +
+                          std::strerror(errno));
+  if (flush_each_) flush();
+}
+
+void line_writer::flush() {
+  if (std::fflush(file_) != 0)
+    throw runtime_failure("cannot write to " + (path_ == "-" ? std::string("standard output") : path_) + ": " +
+                          std::strerror(errno));
+}
+
+double round_to(double x, double step) noexcept {
+  if (!std::isfinite(x)) return 0.0;
+  return std::round(x / step) * step;
+}
+
+nlohmann::json point_json(const located_point& p) {
+  return {{"x", round_to(p.position.x, 1e-4)},          {"y", round_to(p.position.y, 1e-4)},
+          {"z", round_to(p.position.z, 1e-4)},          {"azimuth", round_to(p.azimuth_deg, 1e-2)},
+          {"elevation", round_to(p.elevation_deg, 1e-2)}, {"distance", round_to(p.distance_m, 1e-4)}};
+}
+
+nlohmann::json frame_json(const frame_result& r, const sector_mapper* maps) {
+  nlohmann::json j;
+  j["type"] = "frame";
+  j["frame"] = r.frame;
+  j["t"] = round_to(r.t_s, 1e-4);
+  j["active"] = r.active;
+  j["activity"] = round_to(r.activity.probability, 1e-3);
+  nlohmann::json peak = point_json(r.peak);
+  peak["energy"] = round_to(r.peak_energy, 1e-5);
+  peak["snr"] = round_to(r.activity.snr, 1e-2);
+  j["peak"] = std::move(peak);
+  j["estimate"] = r.has_estimate ? point_json(r.estimate) : nlohmann::json(nullptr);
+  j["tracks"] = nlohmann::json::array();
+  if (r.padded) j["padded"] = true;
+  if (r.gap) j["gap"] = true;
+  if (maps) {
+    nlohmann::json layers = nlohmann::json::array();
+    for (int l = 0; l < maps->num_layers(); ++l) {
+      nlohmann::json sectors = nlohmann::json::array();
+      for (int s = 0; s < maps->num_sectors(); ++s) {
+        nlohmann::json fields = nlohmann::json::array();
+        for (int f = 0; f < maps->num_fields(); ++f)
+          fields.push_back(round_to(maps->values()[maps->cell_index(l, s, f)], 1e-4));
+        sectors.push_back(std::move(fields));
+      }
+      layers.push_back({{"height", maps->heights()[static_cast<std::size_t>(l)]}, {"values", std::move(sectors)}});
+    }
+    j["sector_maps"] = std::move(layers);
+  }
+  return j;
+}
+
+}  // namespace earshot

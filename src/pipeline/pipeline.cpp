@@ -1,0 +1,72 @@
+// SPDX-License-Identifier: MIT
+#include "earshot/pipeline/pipeline.hpp"
+
+#include <chrono>
+
+namespace earshot {
+
+const char* stage_name(stage s) noexcept {
+  switch (s) {
+    case stage::stft: return "stft";
+    case stage::filter: return "filter";
+    case stage::beamformer: return "beamformer";
+    case stage::peak: return "peak";
+    case stage::activity: return "activity";
+    case stage::average: return "average";
+    case stage::sector_maps: return "sector_maps";
+    case stage::count: break;
+  }
+  return "?";
+}
+
+pipeline::pipeline(const settings& s)
+    : settings_(s), grid_(s.radii_m, s.recursion_depth),
+      tdoa_(grid_, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz), stft_(s.num_channels, s.frame_samples),
+      band_(s), activity_(s), average_(s, grid_), sectors_(s, grid_), spectra_(s.num_channels, s.frame_samples / 2 + 1),
+      map_(grid_.num_points()) {
+  if (s.domain == beam_domain::time)
+    srp_t_ = std::make_unique<srp_time>(s, grid_);
+  else
+    srp_f_ = std::make_unique<srp_frequency>(s, tdoa_);
+}
+
+void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
+  using clock = std::chrono::steady_clock;
+  auto mark = clock::now();
+  auto lap = [&](stage st) {
+    const auto now = clock::now();
+    stage_seconds_[static_cast<std::size_t>(st)] += std::chrono::duration<double>(now - mark).count();
+    mark = now;
+  };
+  stft_.process(in, spectra_);
+  lap(stage::stft);
+  band_.process(spectra_);
+  lap(stage::filter);
+  if (srp_f_)
+    srp_f_->process(spectra_, map_);
+  else
+    srp_t_->process(spectra_, map_);
+  lap(stage::beamformer);
+  const peak_result pk = find_peak(map_);
+  lap(stage::peak);
+  activity_.process(pk.energy, map_.noise_sigma, out.activity);
+  lap(stage::activity);
+  vec3 est;
+  average_.process(map_, out.has_estimate, est);
+  lap(stage::average);
+  sectors_.process(map_, out.activity.probability);
+  lap(stage::sector_maps);
+
+  out.frame = in.index;
+  out.t_s = (static_cast<double>(in.first_sample) + 0.5 * settings_.frame_samples) / settings_.sample_rate_hz;
+  out.active = out.activity.active;
+  out.peak_index = pk.index;
+  out.peak_energy = pk.energy;
+  out.peak = located_point::at(grid_.points()[pk.index]);
+  if (out.has_estimate) out.estimate = located_point::at(est);
+  out.padded = in.padded;
+  out.gap = in.gap;
+  ++frames_;
+}
+
+}  // namespace earshot

@@ -1,0 +1,146 @@
+// SPDX-License-Identifier: MIT
+#include "earshot/post/post.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace earshot {
+
+peak_result find_peak(const energy_map& map) noexcept {
+  peak_result r;
+  r.energy = -std::numeric_limits<float>::infinity();
+  for (std::size_t i = 0; i < map.values.size(); ++i)
+    if (map.values[i] > r.energy) {
+      r.energy = map.values[i];
+      r.index = i;
+    }
+  if (map.values.empty()) r.energy = 0.0f;
+  return r;
+}
+
+activity_detector::activity_detector(const settings& s)
+    : threshold_(s.activity_threshold_sigma), ratio_(s.activity_floor_ratio), num_sub_(8),
+      sub_min_(8, 0.0f), current_min_(std::numeric_limits<float>::infinity()) {
+  const double hop_s = s.hop_samples / s.sample_rate_hz;
+  sub_len_ = std::max(1, static_cast<int>(std::lround(s.activity_floor_window_s / hop_s / num_sub_)));
+}
+
+void activity_detector::process(float peak_energy, float noise_sigma, activity_result& out) noexcept {
+  const float snr = noise_sigma > 0.0f && std::isfinite(peak_energy) ? peak_energy / noise_sigma : 0.0f;
+  // Minimum statistics: the floor is the minimum over num_sub_ sub-windows; until all have been seen, the time
+  // before the input started counts as unknown (floor 0), so a sound present from the start is a source.
+  current_min_ = std::min(current_min_, snr);
+  if (++sub_count_ >= sub_len_) {
+    sub_min_[static_cast<std::size_t>(sub_pos_)] = current_min_;
+    sub_pos_ = (sub_pos_ + 1) % num_sub_;
+    filled_ = std::min(filled_ + 1, num_sub_);
+    sub_count_ = 0;
+    current_min_ = std::numeric_limits<float>::infinity();
+  }
+  float floor = 0.0f;
+  if (filled_ == num_sub_) {
+    floor = std::min(*std::min_element(sub_min_.begin(), sub_min_.end()), current_min_);
+  }
+  const double needed = std::max(threshold_, ratio_ * floor);
+  out.snr = snr;
+  out.floor = floor;
+  out.active = snr > needed;
+  out.probability = static_cast<float>(1.0 / (1.0 + std::exp(-(snr - needed) / (0.15 * needed))));
+}
+
+two_step_average::two_step_average(const settings& s, const sphere_grid& grid)
+    : grid_(grid), n_(s.average_frames), l_(std::min<int>(s.average_points, static_cast<int>(grid.num_points()))),
+      history_(static_cast<std::size_t>(n_) * grid.num_points(), 0.0f), sum_(grid.num_points(), 0.0),
+      order_(grid.num_points()) {}
+
+void two_step_average::process(const energy_map& map, bool& has_estimate, vec3& estimate) noexcept {
+  const std::size_t points = grid_.num_points();
+  float* slot = history_.data() + static_cast<std::size_t>(next_) * points;
+  for (std::size_t p = 0; p < points; ++p) {
+    sum_[p] += static_cast<double>(map.values[p]) - slot[p];
+    slot[p] = map.values[p];
+  }
+  next_ = (next_ + 1) % n_;
+  if (next_ == 0) {
+    // Once per window, recompute the running sum exactly so float/double round-off cannot drift.
+    std::fill(sum_.begin(), sum_.end(), 0.0);
+    for (int f = 0; f < n_; ++f)
+      for (std::size_t p = 0; p < points; ++p) sum_[p] += history_[static_cast<std::size_t>(f) * points + p];
+  }
+  seen_ = std::min(seen_ + 1, n_);
+  has_estimate = seen_ >= n_;
+  if (!has_estimate) return;
+  for (std::size_t p = 0; p < points; ++p) order_[p] = static_cast<std::uint32_t>(p);
+  std::nth_element(order_.begin(), order_.begin() + (l_ - 1), order_.end(),
+                   [&](std::uint32_t a, std::uint32_t b) { return sum_[a] > sum_[b]; });
+  double total = 0;
+  vec3 acc{};
+  for (int i = 0; i < l_; ++i) {
+    const double w = std::max(sum_[order_[static_cast<std::size_t>(i)]] / n_, 0.0);
+    acc = acc + w * grid_.points()[order_[static_cast<std::size_t>(i)]];
+    total += w;
+  }
+  if (total > 0) {
+    estimate = (1.0 / total) * acc;
+  } else {
+    acc = {};
+    for (int i = 0; i < l_; ++i) acc = acc + grid_.points()[order_[static_cast<std::size_t>(i)]];
+    estimate = (1.0 / l_) * acc;
+  }
+}
+
+sector_mapper::sector_mapper(const settings& s, const sphere_grid& grid)
+    : num_layers_(static_cast<int>(s.sector_heights_m.size())), num_sectors_(s.sectors),
+      num_fields_(static_cast<int>(grid.num_spheres())), alpha_(s.sector_alpha), heights_(s.sector_heights_m) {
+  // Distance fields: borders halfway between consecutive sphere radii (paper Fig. 4).
+  std::vector<double> radii = grid.radii();
+  std::sort(radii.begin(), radii.end());
+  for (std::size_t i = 0; i + 1 < radii.size(); ++i) borders_.push_back(0.5 * (radii[i] + radii[i + 1]));
+  const std::size_t cells = static_cast<std::size_t>(num_layers_) * num_sectors_ * num_fields_;
+  count_.assign(cells, 0.0f);
+  accum_.assign(cells, 0.0f);
+  values_.assign(cells, 0.0f);
+  cell_.resize(grid.num_points());
+  for (std::size_t p = 0; p < grid.num_points(); ++p) {
+    int layer, sector, field;
+    cell_of(grid.points()[p], layer, sector, field);
+    cell_[p] = static_cast<std::uint32_t>(cell_index(layer, sector, field));
+    count_[cell_[p]] += 1.0f;
+  }
+}
+
+void sector_mapper::cell_of(vec3 p, int& layer, int& sector, int& field) const noexcept {
+  // Sector 0 is centred on azimuth 0 (straight ahead); indices grow counter-clockwise (towards +y, the left).
+  const double width = 360.0 / num_sectors_;
+  double az = azimuth_deg(p) + width / 2.0;
+  az = std::fmod(az + 720.0, 360.0);
+  sector = std::min(num_sectors_ - 1, static_cast<int>(az / width));
+  const double horizontal = std::hypot(p.x, p.y);
+  field = static_cast<int>(std::upper_bound(borders_.begin(), borders_.end(), horizontal) - borders_.begin());
+  layer = 0;
+  for (int i = 1; i < num_layers_; ++i)
+    if (std::abs(p.z - heights_[static_cast<std::size_t>(i)]) < std::abs(p.z - heights_[static_cast<std::size_t>(layer)]))
+      layer = i;
+}
+
+void sector_mapper::process(const energy_map& map, float activity_probability) noexcept {
+  float max_e = 0.0f;
+  for (float e : map.values) max_e = std::max(max_e, e);
+  std::fill(accum_.begin(), accum_.end(), 0.0f);
+  if (max_e > 0.0f) {
+    const float inv = 1.0f / max_e;
+    for (std::size_t p = 0; p < map.values.size(); ++p) accum_[cell_[p]] += std::max(map.values[p], 0.0f) * inv;
+  }
+  float max_avg = 0.0f;
+  for (std::size_t c = 0; c < accum_.size(); ++c) {
+    accum_[c] = count_[c] > 0 ? accum_[c] / count_[c] : 0.0f;
+    max_avg = std::max(max_avg, accum_[c]);
+  }
+  const float gain = max_avg > 0.0f ? std::clamp(activity_probability, 0.0f, 1.0f) / max_avg : 0.0f;
+  const auto a = static_cast<float>(alpha_);
+  for (std::size_t c = 0; c < values_.size(); ++c)
+    values_[c] = std::clamp(values_[c] * (1.0f - a) + accum_[c] * gain * a, 0.0f, 1.0f);
+}
+
+}  // namespace earshot

@@ -1,0 +1,185 @@
+// SPDX-License-Identifier: MIT
+// Grid, TDOA tables and the SRP beamformer (frequency and time domain) on exact point-source frames.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <set>
+
+#include "earshot/beam/grid.hpp"
+#include "earshot/beam/srp.hpp"
+#include "earshot/beam/tdoa.hpp"
+#include "earshot/pipeline/pipeline.hpp"
+#include "earshot/post/post.hpp"
+#include "support.hpp"
+
+using namespace earshot;
+
+TEST(grid, icosphere_point_counts_and_unit_norm) {
+  for (int depth = 0; depth <= 4; ++depth) {
+    const auto d = icosphere_directions(depth);
+    EXPECT_EQ(d.size(), static_cast<std::size_t>(10 * (1 << (2 * depth)) + 2)) << "depth " << depth;
+    for (const auto& v : d) ASSERT_NEAR(norm(v), 1.0, 1e-12);
+  }
+}
+
+TEST(grid, points_are_distinct_and_evenly_spread) {
+  const auto d = icosphere_directions(4);
+  // Nearest-neighbour angles of a depth-4 icosphere lie between about 3.5 and 5 degrees; the centroid is 0.
+  vec3 mean{};
+  double min_nn = 180, max_nn = 0;
+  for (std::size_t i = 0; i < d.size(); i += 7) {
+    double nn = 180;
+    for (std::size_t j = 0; j < d.size(); ++j)
+      if (j != i) nn = std::min(nn, angle_between_deg(d[i], d[j]));
+    min_nn = std::min(min_nn, nn);
+    max_nn = std::max(max_nn, nn);
+  }
+  for (const auto& v : d) mean = mean + v;
+  EXPECT_LT(norm(mean) / d.size(), 1e-12);
+  EXPECT_GT(min_nn, 3.0);
+  EXPECT_LT(max_nn, 5.5);
+}
+
+TEST(grid, spheres_share_directions) {
+  sphere_grid g({0.5, 2.0}, 2);
+  ASSERT_EQ(g.num_points(), 2u * 162u);
+  for (std::size_t k = 0; k < g.points_per_sphere(); ++k) {
+    EXPECT_NEAR(norm(g.points()[k]), 0.5, 1e-12);
+    EXPECT_NEAR(norm(g.points()[g.points_per_sphere() + k]), 2.0, 1e-12);
+    EXPECT_LT(angle_between_deg(g.points()[k], g.points()[g.points_per_sphere() + k]), 1e-9);
+  }
+  EXPECT_EQ(g.sphere_of(200), 1u);
+  EXPECT_EQ(g.direction_of(200), 200u - 162u);
+}
+
+TEST(tdoa, pairs_and_known_geometry) {
+  const auto pairs = mic_pairs(4);
+  ASSERT_EQ(pairs.size(), 6u);
+  EXPECT_EQ(pairs[0], std::make_pair(0, 1));
+  EXPECT_EQ(pairs[5], std::make_pair(2, 3));
+  // Two microphones 0.2 m apart on x; a point 1 m ahead on x: tau_01 = (0.9 - 1.1) / c * fs.
+  sphere_grid g({1.0}, 0);
+  const std::vector<vec3> mics = {{0.1, 0, 0}, {-0.1, 0, 0}};
+  tdoa_table t(g, mics, 343.0, 48000.0);
+  for (std::size_t p = 0; p < g.num_points(); ++p) {
+    const vec3 pt = g.points()[p];
+    const double expected = (norm(pt - mics[0]) - norm(pt - mics[1])) / 343.0 * 48000.0;
+    EXPECT_NEAR(t.at(p, 0), expected, 1e-4);
+  }
+  EXPECT_NEAR(t.physical_max(), 0.2 / 343.0 * 48000.0, 1e-9);
+  EXPECT_LE(t.max_abs(), t.physical_max() + 1e-9);
+}
+
+namespace {
+energy_map beam(const settings& s, const audio_frame& f, const sphere_grid& g, const tdoa_table& t) {
+  stft st(s.num_channels, s.frame_samples);
+  band_filter bf(s);
+  spectra sp(s.num_channels, s.frame_samples / 2 + 1);
+  st.process(f, sp);
+  bf.process(sp);
+  energy_map m(g.num_points());
+  if (s.domain == beam_domain::time) {
+    srp_time b(s, g);
+    b.process(sp, m);
+  } else {
+    srp_frequency b(s, t);
+    b.process(sp, m);
+  }
+  return m;
+}
+}  // namespace
+
+TEST(srp, peak_is_the_source_grid_point_on_every_sphere) {
+  const settings s = test::config("roman.conf");
+  const sphere_grid g(s.radii_m, s.recursion_depth);
+  const tdoa_table t(g, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
+  int hits = 0, trials = 0;
+  for (std::size_t sphere = 0; sphere < g.num_spheres(); ++sphere)
+    for (std::size_t k : {17u, 400u, 1234u, 2000u}) {
+      const std::size_t idx = sphere * g.points_per_sphere() + k;
+      const auto m = beam(s, test::point_source_frame(s, g.points()[idx], 10 + idx, 40.0), g, t);
+      const auto pk = find_peak(m);
+      ++trials;
+      hits += pk.index == idx;
+      EXPECT_LT(angle_between_deg(g.points()[pk.index], g.points()[idx]), 1e-6) << "sphere " << sphere << " k " << k;
+      EXPECT_GT(pk.energy, 0.9f);  // PHAT, 40 dB SNR: nearly perfect coherence
+      EXPECT_LE(pk.energy, 1.0f + 1e-4f);
+    }
+  // The right sphere is found on most near spheres and all far ones (0.35/0.65/0.95 m are a few samples apart).
+  EXPECT_GE(hits, trials - 2);
+}
+
+TEST(srp, energy_is_bounded_and_noise_sigma_matches_uncorrelated_noise) {
+  settings s = test::config("roman.conf");
+  const sphere_grid g(s.radii_m, 3);
+  const tdoa_table t(g, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
+  std::mt19937_64 rng(5);
+  std::normal_distribution<float> normal;
+  // Across many frames of independent noise, the standard deviation of one point's energy is what noise_sigma
+  // predicts (within 30%: the window's bin correlation is an approximation).
+  std::vector<double> values;
+  double sigma = 0;
+  for (int trial = 0; trial < 60; ++trial) {
+    audio_frame f(s.num_channels, s.frame_samples);
+    for (auto& v : f.samples) v = normal(rng);
+    const auto m = beam(s, f, g, t);
+    values.push_back(m.values[100]);
+    sigma = m.noise_sigma;
+    for (float e : m.values) ASSERT_TRUE(std::isfinite(e));
+  }
+  double mean = 0, var = 0;
+  for (double v : values) mean += v;
+  mean /= values.size();
+  for (double v : values) var += (v - mean) * (v - mean);
+  const double sd = std::sqrt(var / (values.size() - 1));
+  EXPECT_NEAR(sd / sigma, 1.0, 0.3);
+}
+
+TEST(srp, silent_frame_gives_zero_map_without_nan) {
+  const settings s = test::config("roman.conf");
+  const sphere_grid g(s.radii_m, 2);
+  const tdoa_table t(g, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
+  audio_frame f(s.num_channels, s.frame_samples);
+  const auto m = beam(s, f, g, t);
+  for (float e : m.values) EXPECT_EQ(e, 0.0f);
+  EXPECT_EQ(m.noise_sigma, 0.0f);
+}
+
+TEST(srp, time_domain_reference_agrees_with_frequency_domain) {
+  for (auto w : {weighting_kind::none, weighting_kind::phat}) {
+    settings s = test::config("roman.conf");
+    s.weighting = w;
+    s.recursion_depth = 3;
+    s.radii_m = {0.65, 2.0};
+    const sphere_grid g(s.radii_m, s.recursion_depth);
+    const tdoa_table t(g, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
+    for (std::uint64_t seed : {1u, 2u, 3u}) {
+      const vec3 src = from_spherical_deg(40.0 * seed - 70.0, 10.0 * seed - 15.0, 1.5);
+      const auto f = test::point_source_frame(s, src, seed, 20.0);
+      const auto fd = beam(s, f, g, t);
+      settings st = s;
+      st.domain = beam_domain::time;
+      const auto td = beam(st, f, g, t);
+      EXPECT_EQ(find_peak(fd).index, find_peak(td).index) << "seed " << seed;
+      EXPECT_GT(test::correlation(fd.values, td.values), 0.98) << "seed " << seed;
+      EXPECT_LT(angle_between_deg(g.points()[find_peak(fd).index], src), 8.0);
+    }
+  }
+}
+
+TEST(srp, nearest_direction_is_found_off_grid) {
+  const settings s = test::config("roman.conf");
+  const sphere_grid g(s.radii_m, s.recursion_depth);
+  const tdoa_table t(g, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
+  std::mt19937_64 rng(99);
+  std::uniform_real_distribution<double> az(-180, 180), el(-40, 60), dist(1, 4);
+  std::vector<double> errors;
+  for (int i = 0; i < 20; ++i) {
+    const vec3 src = from_spherical_deg(az(rng), el(rng), dist(rng));
+    const auto m = beam(s, test::point_source_frame(s, src, 1000 + i, 30.0), g, t);
+    errors.push_back(angle_between_deg(g.points()[find_peak(m).index], src));
+  }
+  std::sort(errors.begin(), errors.end());
+  EXPECT_LT(errors[errors.size() / 2], 2.5);
+  EXPECT_LT(errors.back(), 5.0);
+}
