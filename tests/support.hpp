@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <numbers>
 #include <random>
+#include <unistd.h>
 #include <string>
 #include <vector>
 
@@ -88,6 +89,73 @@ inline int run_command(const std::string& cmd, std::string* out = nullptr) {
   const int status = pclose(p);
   if (out) *out = text;
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+}  // namespace earshot::test
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+namespace earshot::test {
+
+/// A fresh temporary directory for one test.
+inline std::string temp_dir(const std::string& name) {
+  const auto dir = std::filesystem::temp_directory_path() / ("earshot-test-" + name + "-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir.string();
+}
+
+inline void write_file(const std::string& path, const std::string& text) {
+  std::ofstream f(path);
+  f << text;
+}
+
+inline std::string earshot_cmd() { return std::string(EARSHOT_BINARY); }
+
+/// simulate + run + eval --json through the real program; returns the eval report.
+inline nlohmann::json simulate_run_eval(const std::string& dir, const std::string& config_path,
+                                        const std::string& scene_text, const std::string& eval_flags = "",
+                                        const std::string& run_flags = "") {
+  write_file(dir + "/scene.scene", scene_text);
+  const std::string e = earshot_cmd();
+  std::string out;
+  if (run_command(e + " simulate --config " + config_path + " --scene " + dir + "/scene.scene --output " + dir +
+                  "/in.wav --truth " + dir + "/truth.json 2>&1", &out) != 0)
+    throw std::runtime_error("simulate failed: " + out);
+  if (run_command(e + " run --config " + config_path + " --input " + dir + "/in.wav --output " + dir + "/out.jsonl " +
+                  run_flags + " 2>&1", &out) != 0)
+    throw std::runtime_error("run failed: " + out);
+  if (run_command(e + " eval --json --truth " + dir + "/truth.json --estimates " + dir + "/out.jsonl --config " +
+                  config_path + " " + eval_flags, &out) != 0)
+    throw std::runtime_error("eval failed: " + out);
+  return nlohmann::json::parse(out);
+}
+
+/// A scene text with one source hopping through the given positions (azimuth, elevation, distance).
+inline std::string hopping_scene(const std::string& signal, const std::vector<vec3>& aed, double hop_s, double snr_db,
+                                 std::uint64_t seed) {
+  std::string s = "scene{\n  duration: " + std::to_string(hop_s * static_cast<double>(aed.size())) +
+                  "\n  seed: " + std::to_string(seed) + "\n  snr_db: " + std::to_string(snr_db) +
+                  "\n  source_1{\n    signal: " + signal + "\n    motion: hop\n    hop_s: " + std::to_string(hop_s) + "\n";
+  for (std::size_t i = 0; i < aed.size(); ++i)
+    s += "    position_" + std::to_string(i + 1) + "{ azimuth: " + std::to_string(aed[i].x) +
+         " elevation: " + std::to_string(aed[i].y) + " distance: " + std::to_string(aed[i].z) + " }\n";
+  return s + "  }\n}\n";
+}
+
+/// Seeded random (azimuth, elevation, distance) triples.
+inline std::vector<vec3> random_directions(std::size_t count, double el_lo, double el_hi, double d_lo, double d_hi,
+                                           std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> az(-180, 180), el(el_lo, el_hi), d(d_lo, d_hi);
+  std::vector<vec3> v;
+  for (std::size_t i = 0; i < count; ++i) {
+    const double a = az(rng), e = el(rng), r = d(rng);
+    v.push_back({a, e, r});
+  }
+  return v;
 }
 
 }  // namespace earshot::test

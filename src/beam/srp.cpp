@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <numbers>
+#include <stdexcept>
 
 namespace earshot {
 
@@ -79,9 +80,11 @@ void spectral_weighting::process(const spectra& in) noexcept {
 srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
     : num_channels_(s.num_channels), frame_samples_(s.frame_samples),
       num_pairs_(static_cast<int>(tdoa.num_pairs())), pairs_(tdoa.pairs()), weighting_(s),
-      ifft_(static_cast<std::size_t>(s.frame_samples), tdoa.num_pairs()),
+      ifft_(static_cast<std::size_t>(s.frame_samples), tdoa.num_pairs(), true),
       max_lag_(static_cast<int>(std::ceil(tdoa.max_abs())) + 1), up_(s.interpolation), half_taps_(8),
-      row_(2 * max_lag_ * up_ + 2), num_points_(tdoa.num_points()) {
+      row_(2 * max_lag_ * up_ + 2), num_points_(tdoa.num_points()), mics_(s.mics_array_frame()),
+      samples_per_m_(s.sample_rate_hz / s.speed_of_sound_m_s) {
+  if (row_ > 65535) throw std::invalid_argument("array too large for the lag table (more than 65535 upsampled lags)");
   kernel_.resize(static_cast<std::size_t>(up_) * 2 * half_taps_);
   for (int phase = 0; phase < up_; ++phase) {
     const double f = static_cast<double>(phase) / up_;
@@ -90,12 +93,15 @@ srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
           static_cast<float>(interpolation_kernel(f - k, half_taps_));
   }
   upsampled_.assign(static_cast<std::size_t>(num_pairs_) * row_, 0.0f);
-  taps_.resize(num_points_ * num_pairs_);
-  for (std::size_t p = 0; p < num_points_; ++p)
-    for (int q = 0; q < num_pairs_; ++q) {
+  linear_.assign(static_cast<std::size_t>(2 * (max_lag_ + half_taps_ + 1) + 1), 0.0f);
+  index_.resize(num_points_ * num_pairs_);
+  frac_.resize(num_points_ * num_pairs_);
+  for (int q = 0; q < num_pairs_; ++q)
+    for (std::size_t p = 0; p < num_points_; ++p) {
       const double pos = (tdoa.at(p, static_cast<std::size_t>(q)) + max_lag_) * up_;
       const int i0 = std::clamp(static_cast<int>(std::floor(pos)), 0, row_ - 2);
-      taps_[p * num_pairs_ + q] = {static_cast<std::uint32_t>(q * row_ + i0), static_cast<float>(pos - i0)};
+      index_[static_cast<std::size_t>(q) * num_points_ + p] = static_cast<std::uint16_t>(i0);
+      frac_[static_cast<std::size_t>(q) * num_points_ + p] = static_cast<float>(pos - i0);
     }
 }
 
@@ -103,8 +109,7 @@ void srp_frequency::process(const spectra& in, energy_map& out) noexcept {
   weighting_.process(in);
   const int num_bins = frame_samples_ / 2 + 1;
   const bin_range band = weighting_.band();
-  cfloat* y = ifft_.input();
-  std::memset(static_cast<void*>(y), 0, sizeof(cfloat) * static_cast<std::size_t>(num_bins) * num_pairs_);
+  cfloat* y = ifft_.input();  // bins outside the band stay zero: the plan preserves its input
   for (int q = 0; q < num_pairs_; ++q) {
     const cfloat* wi = weighting_.channel(pairs_[static_cast<std::size_t>(q)].first);
     const cfloat* wj = weighting_.channel(pairs_[static_cast<std::size_t>(q)].second);
@@ -112,37 +117,62 @@ void srp_frequency::process(const spectra& in, energy_map& out) noexcept {
     for (int k = band.first; k <= band.last; ++k) yq[k] = wi[k] * std::conj(wj[k]);
   }
   ifft_.execute();
-  // Upsample lags [-max_lag_, max_lag_] of every pair's correlation.
+  // Upsample lags [-max_lag_, max_lag_] of every pair's correlation: copy the lags the kernel reaches into a
+  // straight buffer (negative lags sit at the end of the inverse FFT's output), then interpolate.
   const int n = frame_samples_;
+  const int reach = max_lag_ + half_taps_ + 1;
+  float* lin = linear_.data();
   for (int q = 0; q < num_pairs_; ++q) {
     const float* r = ifft_.output() + static_cast<std::size_t>(q) * n;
+    for (int lag = -reach; lag <= reach; ++lag) lin[lag + reach] = r[lag < 0 ? lag + n : lag];
     float* u = upsampled_.data() + static_cast<std::size_t>(q) * row_;
     for (int t = 0; t < row_; ++t) {
-      const int base = -max_lag_ + t / up_;
+      const int base = -max_lag_ + t / up_ + reach;
       const int phase = t % up_;
       if (phase == 0) {
-        u[t] = r[((base % n) + n) % n];
+        u[t] = lin[base];
         continue;
       }
       const float* h = kernel_.data() + static_cast<std::size_t>(phase) * 2 * half_taps_;
+      const float* x = lin + base - half_taps_ + 1;
       float acc = 0.0f;
-      for (int k = -half_taps_ + 1; k <= half_taps_; ++k) acc += r[(((base + k) % n) + n) % n] * h[k + half_taps_ - 1];
+      for (int k = 0; k < 2 * half_taps_; ++k) acc += x[k] * h[k];
       u[t] = acc;
     }
   }
   const double scale = weighting_.scale();
   const float inv = scale > 0 ? static_cast<float>(1.0 / scale) : 0.0f;
-  const float* up = upsampled_.data();
-  const tap* tp = taps_.data();
-  for (std::size_t p = 0; p < num_points_; ++p) {
-    float acc = 0.0f;
-    for (int q = 0; q < num_pairs_; ++q, ++tp) {
-      const float a = up[tp->index], b = up[tp->index + 1];
-      acc += a + tp->frac * (b - a);
+  // Pair-major: the energy row stays in cache while each pair's small upsampled correlation is gathered.
+  float* e = out.values.data();
+  std::fill(out.values.begin(), out.values.end(), 0.0f);
+  for (int q = 0; q < num_pairs_; ++q) {
+    const float* u = upsampled_.data() + static_cast<std::size_t>(q) * row_;
+    const std::uint16_t* idx = index_.data() + static_cast<std::size_t>(q) * num_points_;
+    const float* fr = frac_.data() + static_cast<std::size_t>(q) * num_points_;
+    for (std::size_t p = 0; p < num_points_; ++p) {
+      const float a = u[idx[p]], b = u[idx[p] + 1];
+      e[p] += a + fr[p] * (b - a);
     }
-    out.values[p] = acc * inv;
   }
+  for (std::size_t p = 0; p < num_points_; ++p) e[p] *= inv;
   out.noise_sigma = weighting_.noise_sigma();
+}
+
+float srp_frequency::energy_at(vec3 point) const noexcept {
+  double d[64];
+  const std::size_t m = std::min<std::size_t>(mics_.size(), 64);
+  for (std::size_t i = 0; i < m; ++i) d[i] = norm(point - mics_[i]) * samples_per_m_;
+  float acc = 0.0f;
+  for (int q = 0; q < num_pairs_; ++q) {
+    const auto [i, j] = pairs_[static_cast<std::size_t>(q)];
+    const double pos = (d[i] - d[j] + max_lag_) * up_;
+    const int i0 = std::clamp(static_cast<int>(std::floor(pos)), 0, row_ - 2);
+    const float f = static_cast<float>(std::clamp(pos - i0, 0.0, 1.0));
+    const float* u = upsampled_.data() + static_cast<std::size_t>(q) * row_;
+    acc += u[i0] + f * (u[i0 + 1] - u[i0]);
+  }
+  const double scale = weighting_.scale();
+  return scale > 0 ? static_cast<float>(acc / scale) : 0.0f;
 }
 
 float srp_frequency::correlation_at(std::size_t q, float tau) const noexcept {
@@ -157,8 +187,9 @@ float srp_frequency::correlation_at(std::size_t q, float tau) const noexcept {
 srp_time::srp_time(const settings& s, const sphere_grid& grid)
     : num_channels_(s.num_channels), frame_samples_(s.frame_samples), weighting_(s),
       ifft_(static_cast<std::size_t>(s.frame_samples), static_cast<std::size_t>(s.num_channels) * phases),
-      sum_(static_cast<std::size_t>(s.frame_samples)), num_points_(grid.num_points()) {
-  const auto mics = s.mics_array_frame();
+      sum_(static_cast<std::size_t>(s.frame_samples)), num_points_(grid.num_points()), mics_(s.mics_array_frame()),
+      samples_per_m_(s.sample_rate_hz / s.speed_of_sound_m_s) {
+  const auto& mics = mics_;
   shift_.resize(num_points_ * num_channels_);
   phase_.resize(num_points_ * num_channels_);
   std::vector<double> d(mics.size());
@@ -193,25 +224,44 @@ void srp_time::process(const spectra& in, energy_map& out) noexcept {
     }
   }
   ifft_.execute();
-  const float* sig = ifft_.output();
-  const double norm_scale = weighting_.scale() * n;
-  for (std::size_t p = 0; p < num_points_; ++p) {
-    // y(n) = sum_m x_m(n + a_m): eq. (1) with the delays as advances; E = sum_n y(n)^2, eq. (2).
-    double energy = 0, self = 0;
-    std::fill(sum_.begin(), sum_.end(), 0.0f);
-    for (int m = 0; m < num_channels_; ++m) {
-      const int shift = shift_[p * num_channels_ + m];
-      const float* s = sig + static_cast<std::size_t>(m * phases + phase_[p * num_channels_ + m]) * n;
-      for (int i = 0; i + shift < n; ++i) {
-        const float v = s[i + shift];
-        sum_[static_cast<std::size_t>(i)] += v;
-        self += static_cast<double>(v) * v;
-      }
-    }
-    for (int i = 0; i < n; ++i) energy += static_cast<double>(sum_[static_cast<std::size_t>(i)]) * sum_[static_cast<std::size_t>(i)];
-    out.values[p] = norm_scale > 0 ? static_cast<float>((energy - self) / (2.0 * norm_scale)) : 0.0f;
-  }
+  energy_scale_ = weighting_.scale() * n;
+  for (std::size_t p = 0; p < num_points_; ++p)
+    out.values[p] = energy_from(&shift_[p * num_channels_], &phase_[p * num_channels_]);
   out.noise_sigma = weighting_.noise_sigma();
+}
+
+float srp_time::energy_from(const std::int32_t* shift, const std::uint8_t* phase) const noexcept {
+  // y(n) = sum_m x_m(n + a_m): eq. (1) with the delays as advances; E = sum_n y(n)^2, eq. (2); the constant K of
+  // eq. (4) (each signal's own energy) is removed, leaving the cross terms on the frequency domain's scale.
+  const int n = frame_samples_;
+  const float* sig = ifft_.output();
+  double energy = 0, self = 0;
+  std::fill(sum_.begin(), sum_.end(), 0.0f);
+  for (int m = 0; m < num_channels_; ++m) {
+    const float* s = sig + static_cast<std::size_t>(m * phases + phase[m]) * n;
+    for (int i = 0; i + shift[m] < n; ++i) {
+      const float v = s[i + shift[m]];
+      sum_[static_cast<std::size_t>(i)] += v;
+      self += static_cast<double>(v) * v;
+    }
+  }
+  for (int i = 0; i < n; ++i) energy += static_cast<double>(sum_[static_cast<std::size_t>(i)]) * sum_[static_cast<std::size_t>(i)];
+  return energy_scale_ > 0 ? static_cast<float>((energy - self) / (2.0 * energy_scale_)) : 0.0f;
+}
+
+float srp_time::energy_at(vec3 point) const noexcept {
+  std::int32_t shift[64];
+  std::uint8_t phase[64];
+  double d[64];
+  const int m = std::min(num_channels_, 64);
+  double first = 1e300;
+  for (int i = 0; i < m; ++i) first = std::min(first, d[i] = norm(point - mics_[static_cast<std::size_t>(i)]) * samples_per_m_);
+  for (int i = 0; i < m; ++i) {
+    const long eighths = std::lround((d[i] - first) * phases);
+    shift[i] = static_cast<std::int32_t>(eighths / phases);
+    phase[i] = static_cast<std::uint8_t>(eighths % phases);
+  }
+  return energy_from(shift, phase);
 }
 
 }  // namespace earshot

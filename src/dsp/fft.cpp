@@ -51,12 +51,13 @@ real_fft::~real_fft() {
 
 void real_fft::execute() noexcept { fftwf_execute(static_cast<fftwf_plan>(plan_)); }
 
-inverse_real_fft::inverse_real_fft(std::size_t n, std::size_t count)
+inverse_real_fft::inverse_real_fft(std::size_t n, std::size_t count, bool preserve_input)
     : n_(n), count_(count), in_((n / 2 + 1) * count), out_(n * count) {
   std::lock_guard lock(planner_mutex());
   const int size = static_cast<int>(n);
   plan_ = fftwf_plan_many_dft_c2r(1, &size, static_cast<int>(count), reinterpret_cast<fftwf_complex*>(in_.data()),
-                                  nullptr, 1, size / 2 + 1, out_.data(), nullptr, 1, size, FFTW_ESTIMATE);
+                                  nullptr, 1, size / 2 + 1, out_.data(), nullptr, 1, size,
+                                  FFTW_ESTIMATE | (preserve_input ? FFTW_PRESERVE_INPUT : 0u));
   if (!plan_) throw std::bad_alloc();
 }
 

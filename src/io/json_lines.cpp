@@ -70,6 +70,9 @@ nlohmann::json frame_json(const frame_result& r, const sector_mapper* maps) {
   peak["energy"] = round_to(r.peak_energy, 1e-5);
   peak["snr"] = round_to(r.activity.snr, 1e-2);
   j["peak"] = std::move(peak);
+  nlohmann::json refined = point_json(r.refined);
+  refined["energy"] = round_to(r.refined_energy, 1e-5);
+  j["refined"] = std::move(refined);
   j["estimate"] = r.has_estimate ? point_json(r.estimate) : nlohmann::json(nullptr);
   j["tracks"] = nlohmann::json::array();
   if (r.padded) j["padded"] = true;

@@ -11,6 +11,7 @@ const char* stage_name(stage s) noexcept {
     case stage::filter: return "filter";
     case stage::beamformer: return "beamformer";
     case stage::peak: return "peak";
+    case stage::refine: return "refine";
     case stage::activity: return "activity";
     case stage::average: return "average";
     case stage::sector_maps: return "sector_maps";
@@ -22,12 +23,12 @@ const char* stage_name(stage s) noexcept {
 pipeline::pipeline(const settings& s)
     : settings_(s), grid_(s.radii_m, s.recursion_depth),
       tdoa_(grid_, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz), stft_(s.num_channels, s.frame_samples),
-      band_(s), activity_(s), average_(s, grid_), sectors_(s, grid_), spectra_(s.num_channels, s.frame_samples / 2 + 1),
+      band_(s), refiner_(s, grid_), activity_(s), average_(s, grid_), sectors_(s, grid_), spectra_(s.num_channels, s.frame_samples / 2 + 1),
       map_(grid_.num_points()) {
   if (s.domain == beam_domain::time)
-    srp_t_ = std::make_unique<srp_time>(s, grid_);
+    srp_ = std::make_unique<srp_time>(s, grid_);
   else
-    srp_f_ = std::make_unique<srp_frequency>(s, tdoa_);
+    srp_ = std::make_unique<srp_frequency>(s, tdoa_);
 }
 
 void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
@@ -42,13 +43,12 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   lap(stage::stft);
   band_.process(spectra_);
   lap(stage::filter);
-  if (srp_f_)
-    srp_f_->process(spectra_, map_);
-  else
-    srp_t_->process(spectra_, map_);
+  srp_->process(spectra_, map_);
   lap(stage::beamformer);
   const peak_result pk = find_peak(map_);
   lap(stage::peak);
+  const refined_peak rp = refiner_.refine(*srp_, pk.index);
+  lap(stage::refine);
   activity_.process(pk.energy, map_.noise_sigma, out.activity);
   lap(stage::activity);
   vec3 est;
@@ -60,9 +60,12 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   out.frame = in.index;
   out.t_s = (static_cast<double>(in.first_sample) + 0.5 * settings_.frame_samples) / settings_.sample_rate_hz;
   out.active = out.activity.active;
-  out.peak_index = pk.index;
-  out.peak_energy = pk.energy;
-  out.peak = located_point::at(grid_.points()[pk.index]);
+  out.grid_max_index = pk.index;
+  out.peak_index = rp.grid_index;
+  out.peak_energy = map_.values[rp.grid_index];
+  out.peak = located_point::at(grid_.points()[rp.grid_index]);
+  out.refined = located_point::at(rp.position);
+  out.refined_energy = rp.energy;
   if (out.has_estimate) out.estimate = located_point::at(est);
   out.padded = in.padded;
   out.gap = in.gap;

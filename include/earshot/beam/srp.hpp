@@ -52,18 +52,24 @@ class spectral_weighting {
   float noise_sigma_ = 0;
 };
 
-class srp_frequency {
+/// What the pipeline needs of a beamformer: the map of a frame, and the energy at any point of space for the
+/// frame last processed (used to refine the peak between grid points).
+class srp_beamformer {
+ public:
+  virtual ~srp_beamformer() = default;
+  virtual void process(const spectra& in, energy_map& out) noexcept = 0;
+  virtual float energy_at(vec3 point) const noexcept = 0;
+};
+
+class srp_frequency final : public srp_beamformer {
  public:
   srp_frequency(const settings& s, const tdoa_table& tdoa);
-  void process(const spectra& in, energy_map& out) noexcept;
+  void process(const spectra& in, energy_map& out) noexcept override;
+  float energy_at(vec3 point) const noexcept override;
   /// The upsampled cross-correlation of pair q at lag tau (samples), as used for the map (for tests).
   float correlation_at(std::size_t q, float tau) const noexcept;
 
  private:
-  struct tap {
-    std::uint32_t index;
-    float frac;
-  };
   int num_channels_, frame_samples_, num_pairs_;
   std::vector<std::pair<int, int>> pairs_;
   spectral_weighting weighting_;
@@ -74,14 +80,19 @@ class srp_frequency {
   int row_;          // upsampled values per pair
   std::vector<float> kernel_;  // up_ phases x 2 half_taps_
   std::vector<float> upsampled_;  // num_pairs x row_
-  std::vector<tap> taps_;         // num_points x num_pairs
+  std::vector<float> linear_;     // one pair's lags [-max_lag_ - half_taps_ - 1, ...], straight
+  std::vector<std::uint16_t> index_;  // num_pairs x num_points: upsampled lag index of each point's TDOA
+  std::vector<float> frac_;           // num_pairs x num_points: its fractional part
   std::size_t num_points_;
+  std::vector<vec3> mics_;
+  double samples_per_m_;
 };
 
-class srp_time {
+class srp_time final : public srp_beamformer {
  public:
   srp_time(const settings& s, const sphere_grid& grid);
-  void process(const spectra& in, energy_map& out) noexcept;
+  void process(const spectra& in, energy_map& out) noexcept override;
+  float energy_at(vec3 point) const noexcept override;
 
  private:
   static constexpr int phases = 8;
@@ -90,8 +101,12 @@ class srp_time {
   inverse_real_fft ifft_;              // num_channels * phases signals
   std::vector<std::int32_t> shift_;    // num_points x num_channels: whole-sample advance
   std::vector<std::uint8_t> phase_;    // num_points x num_channels: fractional advance in 1/8 samples
-  std::vector<float> sum_;
+  mutable std::vector<float> sum_;
   std::size_t num_points_;
+  std::vector<vec3> mics_;
+  double samples_per_m_;
+  double energy_scale_ = 0;
+  float energy_from(const std::int32_t* shift, const std::uint8_t* phase) const noexcept;
 };
 
 }  // namespace earshot

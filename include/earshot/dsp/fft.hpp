@@ -62,7 +62,8 @@ class real_fft {
 /// Batched complex-to-real inverse transforms (unnormalised, as FFTW: forward then inverse scales by n).
 class inverse_real_fft {
  public:
-  inverse_real_fft(std::size_t n, std::size_t count);
+  /// preserve_input: the input is left as it was (FFTW_PRESERVE_INPUT), so bins a caller never writes stay zero.
+  inverse_real_fft(std::size_t n, std::size_t count, bool preserve_input = false);
   ~inverse_real_fft();
   inverse_real_fft(const inverse_real_fft&) = delete;
   inverse_real_fft& operator=(const inverse_real_fft&) = delete;
@@ -71,7 +72,8 @@ class inverse_real_fft {
   std::size_t num_bins() const noexcept { return n_ / 2 + 1; }
   cfloat* input() noexcept { return in_.data(); }
   float* output() noexcept { return out_.data(); }
-  /// Note: FFTW's c2r overwrites its input.
+  const float* output() const noexcept { return out_.data(); }
+  /// Note: without preserve_input, FFTW's c2r overwrites its input.
   void execute() noexcept;
 
  private:

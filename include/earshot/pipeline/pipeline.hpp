@@ -25,15 +25,18 @@ struct frame_result {
   double t_s = 0;  ///< centre of the frame, seconds from the start of the input
   bool active = false;
   activity_result activity;
-  located_point peak;
-  float peak_energy = 0;
+  located_point peak;         ///< grid point nearest the refined maximum (see post/post.hpp peak_refiner)
+  float peak_energy = 0;       ///< beamformer energy of that grid point
   std::size_t peak_index = 0;
+  std::size_t grid_max_index = 0;  ///< the grid point of maximum energy before refinement
+  located_point refined;       ///< the refined maximum itself, between grid points
+  float refined_energy = 0;
   bool has_estimate = false;
   located_point estimate;
   bool padded = false, gap = false;
 };
 
-enum class stage { stft, filter, beamformer, peak, activity, average, sector_maps, count };
+enum class stage { stft, filter, beamformer, peak, refine, activity, average, sector_maps, count };
 const char* stage_name(stage s) noexcept;
 
 class pipeline {
@@ -59,8 +62,8 @@ class pipeline {
   tdoa_table tdoa_;
   stft stft_;
   band_filter band_;
-  std::unique_ptr<srp_frequency> srp_f_;
-  std::unique_ptr<srp_time> srp_t_;
+  std::unique_ptr<srp_beamformer> srp_;
+  peak_refiner refiner_;
   activity_detector activity_;
   two_step_average average_;
   sector_mapper sectors_;

@@ -26,6 +26,30 @@ struct peak_result {
 };
 peak_result find_peak(const energy_map& map) noexcept;
 
+/// The peak refined between grid points: a local search of the beamformer energy in direction (down to a
+/// quarter of a degree) and in distance (log-spaced between the smallest and largest sphere), alternated twice.
+/// `grid_index` is the grid point nearest to the refined maximum: on the sphere nearest the refined distance, in
+/// the grid direction nearest the refined direction. Deciding the sphere after refining keeps the grid's
+/// direction quantisation (about 2 degrees, worth a sample of delay on a 0.2 m array) from choosing the sphere.
+struct refined_peak {
+  vec3 position;
+  float energy = 0.0f;
+  std::size_t grid_index = 0;
+};
+
+class srp_beamformer;
+
+class peak_refiner {
+ public:
+  peak_refiner(const settings& s, const sphere_grid& grid);
+  refined_peak refine(const srp_beamformer& beam, std::size_t peak_index) const noexcept;
+
+ private:
+  const sphere_grid& grid_;
+  std::vector<double> radii_;  // candidate distances
+  double step_deg_;            // first direction step
+};
+
 struct activity_result {
   bool active = false;
   float probability = 0.0f;  ///< smooth version of `active`, in [0, 1]

@@ -1,0 +1,108 @@
+// SPDX-License-Identifier: MIT
+// Per-frame cost of each stage and of the whole chain for the paper's configuration (configs/roman.conf:
+// 6 mics, 48 kHz, 4096-sample frames, 5 x 2562 points, 15 pairs), and in the same run the floor every SRP method
+// pays: the six forward FFTs alone. Run: build/earshot_bench (numbers go to docs/BENCHMARKS.md).
+#include <benchmark/benchmark.h>
+
+#include <random>
+
+#include "earshot/pipeline/pipeline.hpp"
+
+using namespace earshot;
+
+namespace {
+
+settings roman() { return load_settings(std::string(EARSHOT_SOURCE_DIR) + "/configs/roman.conf"); }
+
+audio_frame noise_frame(const settings& s) {
+  audio_frame f(s.num_channels, s.frame_samples);
+  std::mt19937 rng(1);
+  std::normal_distribution<float> n;
+  for (auto& v : f.samples) v = n(rng);
+  return f;
+}
+
+void BM_forward_ffts_floor(benchmark::State& st) {
+  const settings s = roman();
+  real_fft fft(static_cast<std::size_t>(s.frame_samples), static_cast<std::size_t>(s.num_channels));
+  const audio_frame f = noise_frame(s);
+  for (auto _ : st) {
+    std::copy(f.samples.begin(), f.samples.end(), fft.input());
+    fft.execute();
+    benchmark::DoNotOptimize(fft.output()[5]);
+  }
+}
+BENCHMARK(BM_forward_ffts_floor)->Unit(benchmark::kMicrosecond);
+
+void BM_stft_and_filter(benchmark::State& st) {
+  const settings s = roman();
+  stft t(s.num_channels, s.frame_samples);
+  band_filter b(s);
+  spectra sp(s.num_channels, s.frame_samples / 2 + 1);
+  const audio_frame f = noise_frame(s);
+  for (auto _ : st) {
+    t.process(f, sp);
+    b.process(sp);
+    benchmark::DoNotOptimize(sp.bins[7]);
+  }
+}
+BENCHMARK(BM_stft_and_filter)->Unit(benchmark::kMicrosecond);
+
+void BM_srp_frequency(benchmark::State& st) {
+  const settings s = roman();
+  sphere_grid g(s.radii_m, s.recursion_depth);
+  tdoa_table tdoa(g, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
+  stft t(s.num_channels, s.frame_samples);
+  band_filter b(s);
+  spectra sp(s.num_channels, s.frame_samples / 2 + 1);
+  t.process(noise_frame(s), sp);
+  b.process(sp);
+  srp_frequency srp(s, tdoa);
+  energy_map m(g.num_points());
+  for (auto _ : st) {
+    srp.process(sp, m);
+    benchmark::DoNotOptimize(m.values[3]);
+  }
+  st.counters["points"] = static_cast<double>(g.num_points());
+}
+BENCHMARK(BM_srp_frequency)->Unit(benchmark::kMicrosecond);
+
+void BM_post(benchmark::State& st) {
+  const settings s = roman();
+  sphere_grid g(s.radii_m, s.recursion_depth);
+  energy_map m(g.num_points());
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<float> u(-0.1f, 0.9f);
+  for (auto& v : m.values) v = u(rng);
+  m.noise_sigma = 0.01f;
+  activity_detector act(s);
+  two_step_average avg(s, g);
+  sector_mapper sec(s, g);
+  activity_result ar;
+  bool has = false;
+  vec3 est;
+  for (auto _ : st) {
+    const auto pk = find_peak(m);
+    act.process(pk.energy, m.noise_sigma, ar);
+    avg.process(m, has, est);
+    sec.process(m, ar.probability);
+    benchmark::DoNotOptimize(est);
+  }
+}
+BENCHMARK(BM_post)->Unit(benchmark::kMicrosecond);
+
+void BM_whole_chain(benchmark::State& st) {
+  const settings s = roman();
+  pipeline p(s);
+  const audio_frame f = noise_frame(s);
+  frame_result r;
+  for (auto _ : st) {
+    p.process(f, r);
+    benchmark::DoNotOptimize(r.peak_index);
+  }
+}
+BENCHMARK(BM_whole_chain)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();

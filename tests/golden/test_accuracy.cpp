@@ -1,0 +1,85 @@
+// SPDX-License-Identifier: MIT
+// End to end through the real program (simulate -> run -> eval) on seeded free-field scenes: the accuracy
+// targets of issue 2. Numbers are recorded in docs/ACCURACY.md.
+#include <gtest/gtest.h>
+
+#include "support.hpp"
+
+using namespace earshot;
+
+namespace {
+double num(const nlohmann::json& j) { return j.is_number() ? j.get<double>() : -1.0; }
+void print(const char* what, const nlohmann::json& r) {
+  std::printf("%s: peak median %.2f p90 %.2f within10 %.3f | estimate median %.2f | detection %.3f | false %.3f"
+              " | right sphere %.3f (n=%d)\n",
+              what, num(r["peak"]["median_deg"]), num(r["peak"]["p90_deg"]), num(r["peak"]["within_10_deg"]),
+              num(r["estimate"]["median_deg"]), num(r["detection_rate"]), num(r["false_activity"]),
+              num(r["peak"]["right_sphere"]), r["peak"]["count"].get<int>());
+}
+}  // namespace
+
+TEST(accuracy, roman_white_noise_50_directions) {
+  const auto dir = test::temp_dir("white50");
+  const auto pos = test::random_directions(50, -40, 60, 1, 4, 2024);
+  const auto r = test::simulate_run_eval(dir, test::source_path("configs/roman.conf"),
+                                         test::hopping_scene("white", pos, 0.6, 30, 11));
+  print("white", r);
+  EXPECT_GE(r["peak"]["count"].get<int>(), 400);
+  EXPECT_LE(r["peak"]["median_deg"].get<double>(), 2.0);
+  EXPECT_LE(r["peak"]["p90_deg"].get<double>(), 5.0);
+  EXPECT_GE(r["detection_rate"].get<double>(), 0.95);
+}
+
+TEST(accuracy, roman_speech_50_directions) {
+  const auto dir = test::temp_dir("speech50");
+  const auto pos = test::random_directions(50, -40, 60, 1, 4, 77);
+  const auto r = test::simulate_run_eval(dir, test::source_path("configs/roman.conf"),
+                                         test::hopping_scene("speech", pos, 1.0, 30, 12));
+  print("speech", r);
+  EXPECT_GE(r["peak"]["count"].get<int>(), 300);
+  EXPECT_LE(r["peak"]["median_deg"].get<double>(), 2.0);
+  EXPECT_LE(r["peak"]["p90_deg"].get<double>(), 5.0);
+  EXPECT_GE(r["detection_rate"].get<double>(), 0.8);
+}
+
+TEST(accuracy, roman_near_sources_find_their_sphere) {
+  const auto dir = test::temp_dir("near");
+  const auto pos = test::random_directions(40, -40, 60, 0.35, 0.95, 5);
+  const auto r = test::simulate_run_eval(dir, test::source_path("configs/roman.conf"),
+                                         test::hopping_scene("white", pos, 0.6, 30, 13));
+  print("near", r);
+  EXPECT_GE(r["peak"]["right_sphere"].get<double>(), 0.8);
+  EXPECT_LE(r["peak"]["median_deg"].get<double>(), 3.0);
+}
+
+TEST(accuracy, planar_circle_scored_by_azimuth) {
+  const auto dir = test::temp_dir("circle");
+  const auto pos = test::random_directions(30, -40, 60, 1, 4, 8);
+  const auto r = test::simulate_run_eval(dir, test::source_path("configs/circle6.conf"),
+                                         test::hopping_scene("white", pos, 0.6, 30, 14), "--azimuth-only");
+  print("circle6 (azimuth)", r);
+  EXPECT_LE(r["peak"]["median_deg"].get<double>(), 3.0);
+  EXPECT_LE(r["peak"]["p90_deg"].get<double>(), 8.0);
+}
+
+TEST(accuracy, tetrahedron_4_mics) {
+  const auto dir = test::temp_dir("tetra");
+  const auto pos = test::random_directions(30, -40, 60, 1, 4, 9);
+  const auto r = test::simulate_run_eval(dir, test::source_path("configs/tetra4.conf"),
+                                         test::hopping_scene("white", pos, 0.6, 30, 15));
+  print("tetra4", r);
+  EXPECT_LE(r["peak"]["median_deg"].get<double>(), 4.0);
+  EXPECT_LE(r["peak"]["p90_deg"].get<double>(), 8.0);
+}
+
+TEST(accuracy, silence_is_not_active) {
+  const auto dir = test::temp_dir("silence");
+  // A source that never starts: only sensor noise reaches the microphones.
+  const std::string scene =
+      "scene{ duration: 20 seed: 3 snr_db: 30\n source_1{ signal: white start_s: 19.99 stop_s: 20\n"
+      " position_1{ x: 1 y: 0 z: 0 } } }\n";
+  const auto r = test::simulate_run_eval(dir, test::source_path("configs/roman.conf"), scene);
+  print("silence", r);
+  ASSERT_GE(r["truth_silent_frames"].get<int>(), 300);
+  EXPECT_LE(r["false_activity"].get<double>(), 0.05);
+}
