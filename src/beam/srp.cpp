@@ -140,6 +140,11 @@ void srp_frequency::process(const spectra& in, energy_map& out) noexcept {
       u[t] = acc;
     }
   }
+  recompute(out);
+  out.noise_sigma = weighting_.noise_sigma();
+}
+
+void srp_frequency::recompute(energy_map& out) noexcept {
   const double scale = weighting_.scale();
   const float inv = scale > 0 ? static_cast<float>(1.0 / scale) : 0.0f;
   // Pair-major: the energy row stays in cache while each pair's small upsampled correlation is gathered.
@@ -155,7 +160,21 @@ void srp_frequency::process(const spectra& in, energy_map& out) noexcept {
     }
   }
   for (std::size_t p = 0; p < num_points_; ++p) e[p] *= inv;
-  out.noise_sigma = weighting_.noise_sigma();
+}
+
+bool srp_frequency::suppress(vec3 point, float width_samples) noexcept {
+  double d[64];
+  const std::size_t m = std::min<std::size_t>(mics_.size(), 64);
+  for (std::size_t i = 0; i < m; ++i) d[i] = norm(point - mics_[i]) * samples_per_m_;
+  for (int q = 0; q < num_pairs_; ++q) {
+    const auto [i, j] = pairs_[static_cast<std::size_t>(q)];
+    const double centre = (d[i] - d[j] + max_lag_) * up_;
+    const int lo = std::max(0, static_cast<int>(std::ceil(centre - width_samples * up_)));
+    const int hi = std::min(row_ - 1, static_cast<int>(std::floor(centre + width_samples * up_)));
+    float* u = upsampled_.data() + static_cast<std::size_t>(q) * row_;
+    for (int t = lo; t <= hi; ++t) u[t] = 0.0f;
+  }
+  return true;
 }
 
 float srp_frequency::energy_at(vec3 point) const noexcept {

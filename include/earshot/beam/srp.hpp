@@ -59,6 +59,12 @@ class srp_beamformer {
   virtual ~srp_beamformer() = default;
   virtual void process(const spectra& in, energy_map& out) noexcept = 0;
   virtual float energy_at(vec3 point) const noexcept = 0;
+  /// Removes a found source's contribution from the frame last processed (ref. [6]: the cross-correlation of
+  /// every pair is zeroed within +-width_samples of that source's TDOA), so that a later search finds the next
+  /// source and not a sidelobe of this one. Returns false when the beamformer cannot do it.
+  virtual bool suppress(vec3 /*point*/, float /*width_samples*/) noexcept { return false; }
+  /// Recomputes the map from the (suppressed) correlations of the frame last processed.
+  virtual void recompute(energy_map& /*out*/) noexcept {}
 };
 
 class srp_frequency final : public srp_beamformer {
@@ -66,6 +72,8 @@ class srp_frequency final : public srp_beamformer {
   srp_frequency(const settings& s, const tdoa_table& tdoa);
   void process(const spectra& in, energy_map& out) noexcept override;
   float energy_at(vec3 point) const noexcept override;
+  bool suppress(vec3 point, float width_samples) noexcept override;
+  void recompute(energy_map& out) noexcept override;
   /// The upsampled cross-correlation of pair q at lag tau (samples), as used for the map (for tests).
   float correlation_at(std::size_t q, float tau) const noexcept;
 

@@ -50,6 +50,7 @@ class pipeline {
   const energy_map& energies() const noexcept { return map_; }
   const spectra& last_spectra() const noexcept { return spectra_; }
   const sector_mapper& sectors() const noexcept { return sectors_; }
+  srp_beamformer& beamformer() noexcept { return *srp_; }
   /// Accumulated seconds per stage since construction.
   const std::array<double, static_cast<std::size_t>(stage::count)>& stage_seconds() const noexcept {
     return stage_seconds_;

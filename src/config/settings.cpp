@@ -1,0 +1,807 @@
+// SPDX-License-Identifier: MIT
+#include "earshot/config/settings.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <climits>
+#include <cmath>
+#include <map>
+#include <optional>
+#include <set>
+#include <sstream>
+#include <utility>
+
+namespace earshot {
+
+std::vector<vec3> settings::mics_array_frame() const {
+  if (!origin_is_centroid || mic_positions_m.empty()) return mic_positions_m;
+  vec3 centre;
+  for (const auto& p : mic_positions_m) centre = centre + p;
+  centre = (1.0 / static_cast<double>(mic_positions_m.size())) * centre;
+  std::vector<vec3> out;
+  out.reserve(mic_positions_m.size());
+  for (const auto& p : mic_positions_m) out.push_back(p - centre);
+  return out;
+}
+
+namespace {
+
+using config::node;
+
+constexpr double coincident_limit_m = 1e-3;  // two microphones closer than this are one microphone
+constexpr double duplicate_limit_m = 1e-9;   // radii or heights closer than this are the same value
+
+// Shortest text that reads back as exactly the same double.
+std::string format_number(double v) {
+  char buf[64];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
+// v rounded to 4 decimals, for messages (not for values that are read back).
+std::string format_rounded(double v) { return format_number(std::round(v * 1e4) / 1e4); }
+
+std::optional<double> parse_number(const std::string& text) {
+  std::string_view s(text);
+  if (s.size() > 1 && s.front() == '+' && s[1] != '-' && s[1] != '+') s.remove_prefix(1);
+  if (s.empty()) return std::nullopt;
+  double v = 0.0;
+  const auto r = std::from_chars(s.data(), s.data() + s.size(), v);
+  if (r.ec != std::errc() || r.ptr != s.data() + s.size() || !std::isfinite(v)) return std::nullopt;
+  return v;
+}
+
+// Index N of a name PREFIX_N (digits only); nullopt when the name is not of that form.
+std::optional<int> family_index(const std::string& name, const std::string& prefix) {
+  if (name.size() <= prefix.size() || name.compare(0, prefix.size(), prefix) != 0) return std::nullopt;
+  const std::string rest = name.substr(prefix.size());
+  if (rest.size() > 6 || !std::all_of(rest.begin(), rest.end(), [](char c) { return c >= '0' && c <= '9'; }))
+    return std::nullopt;
+  return std::stoi(rest);
+}
+
+std::string join(const std::vector<std::string>& words) {
+  std::string s;
+  for (const auto& w : words) s += (s.empty() ? "" : ", ") + w;
+  return s;
+}
+
+std::string where(const node& n) { return "line " + std::to_string(n.line) + ", column " + std::to_string(n.column); }
+
+std::string child_path(const std::string& parent, const std::string& name) {
+  return parent.empty() ? name : parent + "." + name;
+}
+
+std::string in_scope(const std::string& path) { return path.empty() ? "at the top level" : "in " + path; }
+
+struct field {
+  std::string name;
+  bool is_block = false;
+};
+
+struct family {
+  std::string prefix;  ///< e.g. "micro_" for micro_1, micro_2, ...
+  bool is_block = false;
+  int suggest_up_to = 0;  ///< how many numbered names to offer as "did you mean" candidates
+};
+
+// The children of one block, sorted into known keys, numbered families and nothing else.
+struct scanned {
+  const node* self = nullptr;
+  std::string path;
+  std::map<std::string, const node*> fields;
+  std::vector<std::map<int, const node*>> items;  ///< per family: index -> node
+  std::set<std::string> wrong_kind;               ///< present, but a key where a block belongs or the other way round
+  std::set<std::string> suggested;                ///< offered for an unknown name: its absence is not reported again
+
+  const node* get(const std::string& name) const {
+    const auto it = fields.find(name);
+    return it == fields.end() ? nullptr : it->second;
+  }
+  bool present(const std::string& name) const { return fields.count(name) != 0 || wrong_kind.count(name) != 0; }
+};
+
+class checker {
+ public:
+  explicit checker(std::string file) : file_(std::move(file)) {}
+
+  void error(int line, int column, std::string path, std::string value, std::string message) {
+    problems_.push_back({file_, line, column, std::move(path), std::move(value), std::move(message)});
+  }
+  // A problem with the value of a key.
+  void value_error(const node& key, const std::string& path, std::string message) {
+    error(key.value_line, key.value_column, path, key.value, std::move(message));
+  }
+  // A problem with an entry as a whole (a block, or a key's name).
+  void entry_error(const node& n, const std::string& path, std::string message) {
+    error(n.line, n.column, path, n.is_block ? std::string() : n.value, std::move(message));
+  }
+
+  scanned scan(const node& block, const std::string& path, const std::vector<field>& fields,
+               const std::vector<family>& families) {
+    scanned s;
+    s.self = &block;
+    s.path = path;
+    s.items.resize(families.size());
+    std::map<std::string, const node*> first_seen;
+    for (const auto& c : block.children) {
+      const std::string cpath = child_path(path, c.name);
+      const auto f = std::find_if(fields.begin(), fields.end(), [&](const field& x) { return x.name == c.name; });
+      bool expect_block = false;
+      std::map<int, const node*>* slot = nullptr;
+      int index = 0;
+      if (f != fields.end()) {
+        expect_block = f->is_block;
+      } else {
+        for (std::size_t k = 0; k < families.size() && slot == nullptr; ++k) {
+          if (const auto idx = family_index(c.name, families[k].prefix)) {
+            expect_block = families[k].is_block;
+            slot = &s.items[k];
+            index = *idx;
+          }
+        }
+        if (slot == nullptr) {
+          if (auto near = unknown(c, path, fields, families)) s.suggested.insert(std::move(*near));
+          continue;
+        }
+        if (index == 0) {
+          entry_error(c, cpath, "'" + c.name + "': numbering starts at 1");
+          continue;
+        }
+      }
+      if (c.is_block != expect_block) {
+        s.wrong_kind.insert(c.name);
+        if (expect_block)
+          entry_error(c, cpath, "'" + c.name + "' must be a block, " + c.name + "{ ... }, not a key with a value");
+        else
+          entry_error(c, cpath, "'" + c.name + "' is a key: write '" + c.name + ": VALUE', not a block");
+        continue;
+      }
+      if (const auto it = first_seen.find(c.name); it != first_seen.end()) {
+        entry_error(c, cpath,
+                    std::string("duplicate ") + (c.is_block ? "block" : "key") + " '" + c.name + "' " + in_scope(path) +
+                        " (first given at " + where(*it->second) + ")");
+        continue;
+      }
+      first_seen[c.name] = &c;
+      if (slot == nullptr) {
+        s.fields[c.name] = &c;
+      } else if (const auto dup = slot->find(index); dup != slot->end()) {
+        // Same index spelt differently, e.g. micro_2 and micro_02.
+        entry_error(
+            c, cpath,
+            "'" + c.name + "' repeats '" + dup->second->name + "' (first given at " + where(*dup->second) + ")");
+      } else {
+        (*slot)[index] = &c;
+      }
+    }
+    return s;
+  }
+
+  void missing(const scanned& s, const std::string& name, const std::string& what) {
+    if (s.suggested.count(name) != 0) return;
+    error(s.self->line, s.self->column, child_path(s.path, name), {},
+          "missing required key '" + name + "' " + in_scope(s.path) + "; expected " + what);
+  }
+  void missing_block(const scanned& s, const std::string& name, std::string message) {
+    if (s.suggested.count(name) != 0) return;
+    error(s.self->line, s.self->column, child_path(s.path, name), {}, std::move(message));
+  }
+
+  // Reads an optional number key. Returns false only when the key is present and invalid (out is unchanged).
+  template <class Pred>
+  bool number(const scanned& s, const std::string& key, double& out, Pred ok, const std::string& expected) {
+    const node* n = s.get(key);
+    if (n == nullptr) return !s.present(key);
+    const std::string path = child_path(s.path, key);
+    const auto v = parse_number(n->value);
+    if (!v) {
+      value_error(*n, path, "not a number; expected " + expected);
+      return false;
+    }
+    if (!ok(*v)) {
+      value_error(*n, path, "out of range; expected " + expected);
+      return false;
+    }
+    out = *v;
+    return true;
+  }
+
+  template <class Pred>
+  bool integer(const scanned& s, const std::string& key, int& out, Pred ok, const std::string& expected) {
+    const node* n = s.get(key);
+    if (n == nullptr) return !s.present(key);
+    const std::string path = child_path(s.path, key);
+    const auto v = parse_number(n->value);
+    if (!v) {
+      value_error(*n, path, "not a number; expected " + expected);
+      return false;
+    }
+    if (std::floor(*v) != *v) {
+      value_error(*n, path, "not an integer; expected " + expected);
+      return false;
+    }
+    if (std::fabs(*v) > 1e9 || !ok(static_cast<int>(*v))) {
+      value_error(*n, path, "out of range; expected " + expected);
+      return false;
+    }
+    out = static_cast<int>(*v);
+    return true;
+  }
+
+  // Reads an optional word out of `options`; sets index to its position.
+  bool choice(const scanned& s, const std::string& key, const std::vector<std::string>& options, int& index) {
+    const node* n = s.get(key);
+    if (n == nullptr) return !s.present(key);
+    const auto it = std::find(options.begin(), options.end(), n->value);
+    if (it != options.end()) {
+      index = static_cast<int>(it - options.begin());
+      return true;
+    }
+    std::string message = "expected one of: " + join(options);
+    if (const auto near = config::nearest(n->value, options)) message += "; did you mean '" + *near + "'?";
+    value_error(*n, child_path(s.path, key), message);
+    return false;
+  }
+
+  std::vector<diagnostic> take_problems() {
+    std::stable_sort(problems_.begin(), problems_.end(), [](const diagnostic& a, const diagnostic& b) {
+      const int la = a.line > 0 ? a.line : INT_MAX, lb = b.line > 0 ? b.line : INT_MAX;
+      return std::pair(la, a.column) < std::pair(lb, b.column);
+    });
+    return std::move(problems_);
+  }
+  bool ok() const { return problems_.empty(); }
+
+ private:
+  // Reports an unknown name; returns the suggestion made, if any.
+  std::optional<std::string> unknown(const node& c, const std::string& path, const std::vector<field>& fields,
+                                     const std::vector<family>& families) {
+    std::vector<std::string> candidates, listed;
+    for (const auto& f : fields) {
+      candidates.push_back(f.name);
+      listed.push_back(f.name);
+    }
+    for (const auto& fam : families) {
+      for (int i = 1; i <= fam.suggest_up_to; ++i) candidates.push_back(fam.prefix + std::to_string(i));
+      listed.push_back(fam.prefix + "N");
+    }
+    std::string message =
+        std::string("unknown ") + (c.is_block ? "block" : "key") + " '" + c.name + "' " + in_scope(path);
+    const auto near = config::nearest(c.name, candidates);
+    if (near)
+      message += "; did you mean '" + *near + "'?";
+    else
+      message += "; known here: " + join(listed);
+    entry_error(c, child_path(path, c.name), message);
+    return near;
+  }
+
+  std::string file_;
+  std::vector<diagnostic> problems_;
+};
+
+// Integer value of a key without reporting anything, for choosing "did you mean" candidates.
+int quiet_count(const node& block, const std::string& key, int fallback) {
+  if (const node* n = block.find(key); n != nullptr && !n->is_block)
+    if (const auto v = parse_number(n->value); v && *v >= 1 && *v <= 64 && std::floor(*v) == *v)
+      return static_cast<int>(*v);
+  return fallback;
+}
+
+template <class T>
+auto in_range(T lo, T hi) {
+  return [lo, hi](T v) { return v >= lo && v <= hi; };
+}
+auto positive() {
+  return [](double v) { return v > 0.0; };
+}
+auto any_number() {
+  return [](double) { return true; };
+}
+
+// One value read from a numbered block PREFIX_N{ KEY: value }.
+struct numbered_value {
+  double value = 0.0;
+  const node* key = nullptr;
+  std::string path;
+};
+
+// Numbered blocks PREFIX_N{ KEY: value }, N = 1..count (radii and heights). Reports missing, extra and malformed
+// blocks.
+struct numbered_values {
+  std::map<int, numbered_value> values;  ///< by index
+  bool complete = false;                 ///< count valid and every block 1..count read without error
+};
+
+template <class Pred>
+numbered_values read_numbered(checker& ck, const scanned& s, std::size_t fam, const std::string& prefix,
+                              const std::string& key, bool count_ok, int count, const std::string& count_key, Pred ok,
+                              const std::string& expected) {
+  numbered_values out;
+  bool all_ok = true;
+  for (const auto& [idx, b] : s.items[fam]) {
+    const std::string bpath = child_path(s.path, b->name);
+    if (count_ok && idx > count) {
+      ck.entry_error(*b, bpath,
+                     "'" + b->name + "' is beyond " + count_key + " (" + std::to_string(count) + "): the blocks are " +
+                         prefix + "1 ... " + prefix + std::to_string(count));
+      continue;
+    }
+    const scanned inner = ck.scan(*b, bpath, {{key, false}}, {});
+    if (!inner.present(key)) {
+      ck.missing(inner, key, expected);
+      all_ok = false;
+      continue;
+    }
+    double v = 0.0;
+    if (inner.get(key) == nullptr || !ck.number(inner, key, v, ok, expected)) {
+      all_ok = false;
+      continue;
+    }
+    out.values[idx] = {v, inner.get(key), child_path(bpath, key)};
+  }
+  if (count_ok) {
+    for (int i = 1; i <= count; ++i) {
+      const std::string name = prefix + std::to_string(i);
+      if (s.items[fam].count(i) != 0) continue;
+      all_ok = false;
+      if (!s.present(name))
+        ck.missing_block(s, name,
+                         "missing block '" + name + "{ " + key + ": ... }': " + count_key + " is " +
+                             std::to_string(count) + ", so " + prefix + "1 ... " + prefix + std::to_string(count) +
+                             " are needed");
+    }
+  }
+  out.complete = count_ok && all_ok;
+  return out;
+}
+
+// Reports a value equal to one of a lower index.
+bool check_distinct(checker& ck, const numbered_values& nv, const std::string& prefix, const std::string& what) {
+  bool distinct = true;
+  for (auto a = nv.values.begin(); a != nv.values.end(); ++a) {
+    for (auto b = nv.values.begin(); b != a; ++b) {
+      if (std::fabs(a->second.value - b->second.value) <= duplicate_limit_m) {
+        ck.value_error(*a->second.key, a->second.path,
+                       "duplicate " + what + ": " + prefix + std::to_string(b->first) + " has the same value; each " +
+                           what + " must be different");
+        distinct = false;
+        break;
+      }
+    }
+  }
+  return distinct;
+}
+
+std::vector<double> values_in_order(const numbered_values& nv) {
+  std::vector<double> out;
+  for (const auto& [idx, v] : nv.values) out.push_back(v.value);
+  return out;
+}
+
+const std::vector<field> top_fields{
+    {"jack", true},     {"refinement_count", true}, {"array", true},      {"frames", true},
+    {"grid", true},     {"propagation", true},      {"filter", true},     {"beamformer", true},
+    {"activity", true}, {"average", true},          {"sector_map", true}, {"jack_ports", true}};
+
+int grid_points(std::size_t num_radii, int depth) {
+  return static_cast<int>(num_radii) * (10 * (1 << (2 * depth)) + 2);
+}
+
+}  // namespace
+
+settings settings_from_tree(const node& root, const std::string& file_name) {
+  checker ck(file_name);
+  settings st;
+  st.source_file = file_name;
+
+  const scanned top = ck.scan(root, "", top_fields, {});
+  // An absent block reads as an empty one, so every key takes its default.
+  node empty_block;
+  empty_block.is_block = true;
+  auto open = [&](const std::string& name, const std::vector<field>& fields,
+                  const std::vector<family>& families) -> scanned {
+    if (const node* b = top.get(name)) return ck.scan(*b, name, fields, families);
+    scanned s;
+    s.self = &empty_block;
+    s.path = name;
+    s.items.resize(families.size());
+    return s;
+  };
+
+  // --- jack{} (paper) ---
+  bool channels_ok = false, rate_ok = true, frame_ok = true;
+  bool mics_ok = false;
+  if (!top.present("jack")) {
+    ck.error(0, 0, "jack", {},
+             "missing required block 'jack{ ... }': it holds max_number_of_channel, sample_rate and the "
+             "micro_N microphone blocks");
+  } else if (const node* jb = top.get("jack")) {
+    const int suggest = quiet_count(*jb, "max_number_of_channel", 8);
+    const scanned j =
+        ck.scan(*jb, "jack", {{"max_number_of_channel", false}, {"capture_buffer_size", false}, {"sample_rate", false}},
+                {{"micro_", true, suggest}});
+    const std::string channels_expected = "the number of microphones, an integer in [2, 64]";
+    if (!j.present("max_number_of_channel")) {
+      ck.missing(j, "max_number_of_channel", channels_expected);
+    } else {
+      channels_ok = j.get("max_number_of_channel") != nullptr &&
+                    ck.integer(j, "max_number_of_channel", st.num_channels, in_range(2, 64), channels_expected);
+    }
+    frame_ok = ck.integer(
+        j, "capture_buffer_size", st.frame_samples, [](int v) { return v >= 64 && v <= 65536 && (v & (v - 1)) == 0; },
+        "a power of two in [64, 65536] (samples per analysis frame)");
+    rate_ok = ck.number(j, "sample_rate", st.sample_rate_hz, in_range(1000.0, 384000.0), "Hz, in [1000, 384000]");
+
+    std::map<int, vec3> mics;
+    bool all_read = true;
+    for (const auto& [idx, mb] : j.items[0]) {
+      const std::string mpath = child_path("jack", mb->name);
+      if (channels_ok && idx > st.num_channels) {
+        ck.entry_error(*mb, mpath,
+                       "'" + mb->name + "' is beyond max_number_of_channel (" + std::to_string(st.num_channels) +
+                           "): the microphones are micro_1 ... micro_" + std::to_string(st.num_channels));
+        continue;
+      }
+      const scanned m = ck.scan(*mb, mpath, {{"posx", false}, {"posy", false}, {"posz", false}}, {});
+      vec3 p;
+      bool ok = true;
+      const std::pair<const char*, double*> coords[] = {{"posx", &p.x}, {"posy", &p.y}, {"posz", &p.z}};
+      for (const auto& [key, dst] : coords) {
+        const std::string expected = "a coordinate in metres (a finite number)";
+        if (!m.present(key)) {
+          ck.missing(m, key, expected);
+          ok = false;
+        } else if (m.get(key) == nullptr || !ck.number(m, key, *dst, any_number(), expected)) {
+          ok = false;
+        }
+      }
+      if (!ok) {
+        all_read = false;
+        continue;
+      }
+      // Coincident microphones: reported on the later one.
+      for (const auto& [other, q] : mics) {
+        const double d = norm(p - q);
+        if (d < coincident_limit_m) {
+          ck.entry_error(*mb, mpath,
+                         "microphone '" + mb->name + "' is " + format_rounded(d * 1000.0) + " mm from micro_" +
+                             std::to_string(other) + "; microphones must be at least 1 mm apart");
+          ok = false;
+          break;
+        }
+      }
+      if (ok)
+        mics[idx] = p;
+      else
+        all_read = false;
+    }
+    if (channels_ok) {
+      for (int i = 1; i <= st.num_channels; ++i) {
+        const std::string name = "micro_" + std::to_string(i);
+        if (j.items[0].count(i) != 0) continue;
+        all_read = false;
+        if (!j.present(name))
+          ck.missing_block(j, name,
+                           "missing block '" + name + "{ posx: ... posy: ... posz: ... }': max_number_of_channel is " +
+                               std::to_string(st.num_channels) + ", so micro_1 ... micro_" +
+                               std::to_string(st.num_channels) + " are needed");
+      }
+      mics_ok = all_read && static_cast<int>(mics.size()) == st.num_channels;
+      if (mics_ok)
+        for (const auto& [idx, p] : mics) st.mic_positions_m.push_back(p);
+    }
+  }
+
+  // --- array{} ---
+  {
+    const scanned a = open("array", {{"origin", false}}, {});
+    int origin = 0;
+    ck.choice(a, "origin", {"centroid", "config"}, origin);
+    st.origin_is_centroid = origin == 0;
+  }
+
+  // --- refinement_count{} (paper) ---
+  bool radii_ok = false;
+  if (!top.present("refinement_count")) {
+    ck.error(0, 0, "refinement_count", {},
+             "missing required block 'refinement_count{ ... }': it holds refinement_distance_count and one "
+             "refinement_distance_N{ refinement_distance: ... } block per sphere radius");
+  } else if (const node* rb = top.get("refinement_count")) {
+    const int suggest = quiet_count(*rb, "refinement_distance_count", 8);
+    const scanned r = ck.scan(*rb, "refinement_count", {{"refinement_distance_count", false}},
+                              {{"refinement_distance_", true, suggest}});
+    const std::string count_expected = "the number of sphere radii, an integer in [1, 64]";
+    int count = 0;
+    bool count_ok = false;
+    if (!r.present("refinement_distance_count")) {
+      ck.missing(r, "refinement_distance_count", count_expected);
+    } else {
+      count_ok = r.get("refinement_distance_count") != nullptr &&
+                 ck.integer(r, "refinement_distance_count", count, in_range(1, 64), count_expected);
+    }
+    const numbered_values radii = read_numbered(
+        ck, r, 0, "refinement_distance_", "refinement_distance", count_ok, count, "refinement_distance_count",
+        [](double v) { return v > 0.0 && v <= 100.0; }, "a radius in metres, > 0 and <= 100");
+    const bool distinct = check_distinct(ck, radii, "refinement_distance_", "radius");
+    // Every sphere must lie outside the array, or the near-field model around the origin breaks down.
+    bool outside = true;
+    if (mics_ok) {
+      double reach = 0.0;
+      for (const auto& p : st.mics_array_frame()) reach = std::max(reach, norm(p));
+      for (const auto& [idx, v] : radii.values) {
+        if (v.value <= reach) {
+          ck.value_error(*v.key, v.path,
+                         "radius inside the array: the farthest microphone is " + format_rounded(reach) +
+                             " m from the array origin (" + (st.origin_is_centroid ? "centroid" : "config origin") +
+                             "); each radius must be larger");
+          outside = false;
+        }
+      }
+    }
+    radii_ok = radii.complete && distinct && outside;
+    if (radii.complete) st.radii_m = values_in_order(radii);
+  }
+
+  // --- frames{} ---
+  {
+    const scanned f = open("frames", {{"hop_ms", false}}, {});
+    const bool given = f.get("hop_ms") != nullptr;
+    const bool hop_ok = ck.number(f, "hop_ms", st.hop_ms, positive(), "milliseconds between frames, > 0");
+    if (rate_ok && frame_ok && hop_ok) {
+      const double samples = std::round(st.hop_ms * st.sample_rate_hz / 1000.0);
+      if (!given) {
+        // The default hop never exceeds the frame: shorter frames get a hop of one frame.
+        if (samples > st.frame_samples) st.hop_ms = st.frame_samples * 1000.0 / st.sample_rate_hz;
+        st.hop_samples = static_cast<int>(std::min<double>(samples, st.frame_samples));
+      } else if (samples < 1.0) {
+        ck.value_error(*f.get("hop_ms"), "frames.hop_ms",
+                       "shorter than one sample at " + format_number(st.sample_rate_hz) + " Hz; expected at least " +
+                           format_number(std::ceil(1e6 / st.sample_rate_hz) / 1000.0) + " ms");
+      } else if (samples > st.frame_samples) {
+        ck.value_error(*f.get("hop_ms"), "frames.hop_ms",
+                       "the hop of " + format_number(samples) + " samples is longer than capture_buffer_size (" +
+                           std::to_string(st.frame_samples) + " samples); expected at most " +
+                           format_number(std::floor(st.frame_samples * 1e6 / st.sample_rate_hz) / 1000.0) + " ms");
+      } else {
+        st.hop_samples = static_cast<int>(samples);
+      }
+    }
+  }
+
+  // --- grid{} ---
+  bool depth_ok = true;
+  {
+    const scanned g = open("grid", {{"recursion_depth", false}}, {});
+    depth_ok = ck.integer(g, "recursion_depth", st.recursion_depth, in_range(0, 6),
+                          "icosahedron subdivisions, an integer in [0, 6]");
+  }
+
+  // --- propagation{} ---
+  {
+    const scanned p = open("propagation", {{"speed_of_sound", false}}, {});
+    ck.number(p, "speed_of_sound", st.speed_of_sound_m_s, in_range(200.0, 500.0), "m/s, in [200, 500]");
+  }
+
+  // --- filter{} ---
+  {
+    const scanned f = open("filter", {{"band_low_hz", false}, {"band_high_hz", false}, {"noise_reduction", false}}, {});
+    const bool low_ok = ck.number(
+        f, "band_low_hz", st.band_low_hz, [](double v) { return v >= 0.0; }, "Hz, >= 0");
+    const bool high_ok = ck.number(f, "band_high_hz", st.band_high_hz, positive(), "Hz, > 0");
+    if (f.get("band_high_hz") == nullptr && rate_ok)
+      st.band_high_hz = std::min(st.band_high_hz, st.sample_rate_hz / 2.0);  // the default, capped at Nyquist
+    if (low_ok && high_ok && rate_ok) {
+      const node* low = f.get("band_low_hz");
+      const node* high = f.get("band_high_hz");
+      if (high != nullptr && st.band_high_hz > st.sample_rate_hz / 2.0) {
+        ck.value_error(
+            *high, "filter.band_high_hz",
+            "above half the sample rate; expected at most " + format_number(st.sample_rate_hz / 2.0) + " Hz");
+      } else if (st.band_low_hz >= st.band_high_hz) {
+        const std::string message = "band_low_hz (" + format_number(st.band_low_hz) +
+                                    " Hz) must be below band_high_hz (" + format_number(st.band_high_hz) + " Hz)";
+        if (low != nullptr)
+          ck.value_error(*low, "filter.band_low_hz", message);
+        else
+          ck.value_error(*high, "filter.band_high_hz", message);
+      }
+    }
+    int nr = 1;
+    ck.choice(f, "noise_reduction", {"on", "off"}, nr);
+    st.noise_reduction = nr == 0;
+  }
+
+  // --- beamformer{} ---
+  {
+    const scanned b = open(
+        "beamformer", {{"domain", false}, {"weighting", false}, {"phat_beta", false}, {"interpolation", false}}, {});
+    int domain = 0, weighting = 0;
+    ck.choice(b, "domain", {"frequency", "time"}, domain);
+    st.domain = domain == 0 ? beam_domain::frequency : beam_domain::time;
+    ck.choice(b, "weighting", {"phat", "none", "phat_beta"}, weighting);
+    st.weighting = weighting == 0   ? weighting_kind::phat
+                   : weighting == 1 ? weighting_kind::none
+                                    : weighting_kind::phat_beta;
+    ck.number(b, "phat_beta", st.phat_beta, in_range(0.0, 1.0), "an exponent in [0, 1]");
+    ck.integer(b, "interpolation", st.interpolation, in_range(1, 16), "an upsampling factor, an integer in [1, 16]");
+  }
+
+  // --- activity{} ---
+  {
+    const scanned a =
+        open("activity", {{"threshold_sigma", false}, {"floor_window_s", false}, {"floor_ratio", false}}, {});
+    ck.number(a, "threshold_sigma", st.activity_threshold_sigma, positive(), "standard deviations, > 0");
+    ck.number(a, "floor_window_s", st.activity_floor_window_s, positive(), "seconds, > 0");
+    ck.number(
+        a, "floor_ratio", st.activity_floor_ratio, [](double v) { return v >= 1.0; }, "a ratio >= 1");
+  }
+
+  // --- average{} ---
+  {
+    const scanned a = open("average", {{"n", false}, {"l", false}}, {});
+    ck.integer(a, "n", st.average_frames, in_range(1, 1000), "frames, an integer in [1, 1000]");
+    const bool l_ok = ck.integer(
+        a, "l", st.average_points, [](int v) { return v >= 1; },
+        "points, an integer >= 1 and at most the number of grid points");
+    if (radii_ok && depth_ok && l_ok) {
+      const int points = grid_points(st.radii_m.size(), st.recursion_depth);
+      if (a.get("l") == nullptr) {
+        st.average_points = std::min(st.average_points, points);  // the default, capped at the grid
+      } else if (st.average_points > points) {
+        ck.value_error(*a.get("l"), "average.l",
+                       "more than the " + std::to_string(points) + " points of the grid (" +
+                           std::to_string(st.radii_m.size()) + " spheres of " +
+                           std::to_string(grid_points(1, st.recursion_depth)) + " points); expected at most " +
+                           std::to_string(points));
+      }
+    }
+  }
+
+  // --- sector_map{} ---
+  {
+    const scanned m =
+        open("sector_map", {{"sectors", false}, {"alpha", false}, {"height_count", false}},
+             {{"height_", true,
+               quiet_count(top.get("sector_map") ? *top.get("sector_map") : empty_block, "height_count", 3)}});
+    ck.integer(m, "sectors", st.sectors, in_range(4, 360), "an integer in [4, 360]");
+    ck.number(
+        m, "alpha", st.sector_alpha, [](double v) { return v > 0.0 && v <= 1.0; }, "an update factor in (0, 1]");
+    const std::string count_expected = "the number of sector maps, an integer in [1, 16]";
+    int count = 0;
+    bool count_ok = false;
+    if (m.present("height_count")) {
+      count_ok =
+          m.get("height_count") != nullptr && ck.integer(m, "height_count", count, in_range(1, 16), count_expected);
+    } else if (!m.items[0].empty()) {
+      ck.missing(m, "height_count", count_expected + ", needed with height_N blocks");
+    }
+    if (m.present("height_count") || !m.items[0].empty()) {
+      const numbered_values heights = read_numbered(ck, m, 0, "height_", "height", count_ok, count, "height_count",
+                                                    in_range(-100.0, 100.0), "a height in metres, in [-100, 100]");
+      const bool distinct = check_distinct(ck, heights, "height_", "height");
+      if (heights.complete && distinct) st.sector_heights_m = values_in_order(heights);
+    }
+  }
+
+  // --- jack_ports{} ---
+  {
+    const int n = channels_ok ? st.num_channels : 0;
+    const scanned p = open("jack_ports", {{"passthrough", false}},
+                           {{"input_", false, std::max(n, 1)}, {"output_", false, std::max(n, 1)}});
+    int pass = 0;
+    ck.choice(p, "passthrough", {"raw", "filtered"}, pass);
+    st.passthrough_filtered = pass == 1;
+    // Port names in use, with the entry that set each (nullptr for a default), to catch collisions.
+    std::map<std::string, std::pair<std::string, const node*>> used;
+    const std::pair<std::size_t, const char*> kinds[] = {{0, "input_"}, {1, "output_"}};
+    for (const auto& [fam, prefix] : kinds) {
+      auto& names = fam == 0 ? st.input_port_names : st.output_port_names;
+      const std::string fallback = fam == 0 ? "in_" : "out_";
+      for (const auto& [idx, k] : p.items[fam]) {
+        const std::string kpath = child_path("jack_ports", k->name);
+        if (channels_ok && idx > n)
+          ck.entry_error(*k, kpath,
+                         "'" + k->name + "' is beyond max_number_of_channel (" + std::to_string(n) +
+                             "): the ports are " + prefix + "1 ... " + prefix + std::to_string(n));
+        else if (k->value.empty())
+          ck.value_error(*k, kpath, "empty port name; expected a JACK port name");
+      }
+      for (int i = 1; i <= n; ++i) {
+        const auto it = p.items[fam].find(i);
+        const node* k = it == p.items[fam].end() || it->second->value.empty() ? nullptr : it->second;
+        const std::string name = k != nullptr ? k->value : fallback + std::to_string(i);
+        const std::string label = prefix + std::to_string(i);
+        if (const auto u = used.find(name); u != used.end()) {
+          const node* blame = k != nullptr ? k : u->second.second;
+          if (blame != nullptr)
+            ck.value_error(*blame, child_path("jack_ports", blame->name),
+                           "port name '" + name + "' is used by both " + u->second.first + " and " + label +
+                               "; port names must be unique");
+        } else {
+          used[name] = {label, k};
+        }
+        names.push_back(name);
+      }
+    }
+  }
+
+  if (!ck.ok()) throw input_error(ck.take_problems());
+  return st;
+}
+
+settings load_settings(const std::string& path) { return settings_from_tree(config::parse_file(path), path); }
+
+std::string to_config_text(const settings& s) {
+  std::ostringstream o;
+  auto num = [](double v) { return format_number(v); };
+  o << "# earshot configuration: the effective settings, every key written out (docs/config.md).\n";
+  if (!s.source_file.empty()) o << "# Read from " << s.source_file << ".\n";
+  o << "\n# The paper's blocks (seed-paper.txt Fig. 2).\n";
+  o << "jack{\n";
+  o << "  max_number_of_channel: " << s.num_channels << "  # microphones\n";
+  o << "  capture_buffer_size: " << s.frame_samples << "  # samples per analysis frame\n";
+  o << "  sample_rate: " << num(s.sample_rate_hz) << "  # Hz\n";
+  for (std::size_t i = 0; i < s.mic_positions_m.size(); ++i) {
+    const vec3& p = s.mic_positions_m[i];
+    o << "  micro_" << i + 1 << "{ posx: " << num(p.x) << " posy: " << num(p.y) << " posz: " << num(p.z)
+      << " }  # m, config frame\n";
+  }
+  o << "}\n";
+  o << "refinement_count{\n";
+  o << "  refinement_distance_count: " << s.radii_m.size() << "  # spheres\n";
+  for (std::size_t i = 0; i < s.radii_m.size(); ++i)
+    o << "  refinement_distance_" << i + 1 << "{ refinement_distance: " << num(s.radii_m[i]) << " }  # m\n";
+  o << "}\n";
+
+  o << "\n# Everything else; each key may be left out for its default.\n";
+  o << "array{\n  origin: " << (s.origin_is_centroid ? "centroid" : "config")
+    << "  # centroid | config: where the array frame's origin is\n}\n";
+  o << "frames{\n  hop_ms: " << num(s.hop_ms) << "  # ms between frames (" << s.hop_samples << " samples)\n}\n";
+  o << "grid{\n  recursion_depth: " << s.recursion_depth << "  # icosahedron subdivisions: "
+    << (s.recursion_depth >= 0 && s.recursion_depth <= 12 ? grid_points(1, s.recursion_depth) : 0)
+    << " points per sphere\n}\n";
+  o << "propagation{\n  speed_of_sound: " << num(s.speed_of_sound_m_s) << "  # m/s\n}\n";
+  o << "filter{\n";
+  o << "  band_low_hz: " << num(s.band_low_hz) << "  # Hz\n";
+  o << "  band_high_hz: " << num(s.band_high_hz) << "  # Hz\n";
+  o << "  noise_reduction: " << (s.noise_reduction ? "on" : "off") << "  # on | off\n";
+  o << "}\n";
+  const char* weighting = s.weighting == weighting_kind::phat   ? "phat"
+                          : s.weighting == weighting_kind::none ? "none"
+                                                                : "phat_beta";
+  o << "beamformer{\n";
+  o << "  domain: " << (s.domain == beam_domain::frequency ? "frequency" : "time") << "  # frequency | time\n";
+  o << "  weighting: " << weighting << "  # phat | none | phat_beta\n";
+  o << "  phat_beta: " << num(s.phat_beta) << "  # exponent of the phat_beta weighting, 0 = none, 1 = phat\n";
+  o << "  interpolation: " << s.interpolation << "  # upsampling of the cross-correlations\n";
+  o << "}\n";
+  o << "activity{\n";
+  o << "  threshold_sigma: " << num(s.activity_threshold_sigma)
+    << "  # peak over the uncorrelated-noise level, in standard deviations\n";
+  o << "  floor_window_s: " << num(s.activity_floor_window_s) << "  # s, span of the adaptive noise floor\n";
+  o << "  floor_ratio: " << num(s.activity_floor_ratio) << "  # the peak must exceed the noise floor times this\n";
+  o << "}\n";
+  o << "average{\n";
+  o << "  n: " << s.average_frames << "  # frames averaged per grid point (paper n)\n";
+  o << "  l: " << s.average_points << "  # best points in the weighted mean (paper l)\n";
+  o << "}\n";
+  o << "sector_map{\n";
+  o << "  sectors: " << s.sectors << "  # around the vertical axis\n";
+  o << "  alpha: " << num(s.sector_alpha) << "  # update factor (paper eq. 6)\n";
+  o << "  height_count: " << s.sector_heights_m.size() << "  # sector maps\n";
+  for (std::size_t i = 0; i < s.sector_heights_m.size(); ++i)
+    o << "  height_" << i + 1 << "{ height: " << num(s.sector_heights_m[i]) << " }  # m\n";
+  o << "}\n";
+  o << "jack_ports{\n";
+  o << "  passthrough: " << (s.passthrough_filtered ? "filtered" : "raw") << "  # raw | filtered\n";
+  for (std::size_t i = 0; i < s.input_port_names.size(); ++i)
+    o << "  input_" << i + 1 << ": \"" << s.input_port_names[i] << "\"\n";
+  for (std::size_t i = 0; i < s.output_port_names.size(); ++i)
+    o << "  output_" << i + 1 << ": \"" << s.output_port_names[i] << "\"\n";
+  o << "}\n";
+  return o.str();
+}
+
+}  // namespace earshot

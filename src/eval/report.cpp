@@ -1,0 +1,144 @@
+// SPDX-License-Identifier: MIT
+// Presentation of eval results: JSON (snake_case, null for statistics of empty sets, never NaN) and plain-text
+// tables for a person.
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "earshot/eval/eval.hpp"
+
+namespace earshot::eval {
+namespace {
+
+using nlohmann::json;
+
+json number_or_null(double v, bool valid = true) { return valid && std::isfinite(v) ? json(v) : json(nullptr); }
+
+json number_or_null(const std::optional<double>& v) { return v ? number_or_null(*v) : json(nullptr); }
+
+json summary_json(const error_summary& s) {
+  const bool any = s.count > 0;
+  return json{{"count", s.count},
+              {"settle_skipped", s.settle_skipped},
+              {"median_deg", number_or_null(s.median_deg, any)},
+              {"p90_deg", number_or_null(s.p90_deg, any)},
+              {"within_10_deg", number_or_null(s.within_10_deg, any)},
+              {"median_distance_error_m", number_or_null(s.median_distance_error_m, any)},
+              {"right_sphere", number_or_null(s.right_sphere, any && s.right_sphere >= 0)}};
+}
+
+std::string fmt(const char* format, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, format, v);
+  return buf;
+}
+
+std::string pad_left(const std::string& s, std::size_t width) {
+  return s.size() >= width ? s : std::string(width - s.size(), ' ') + s;
+}
+
+std::string pad_right(const std::string& s, std::size_t width) {
+  return s.size() >= width ? s : s + std::string(width - s.size(), ' ');
+}
+
+std::string cell(const std::optional<double>& v, const char* format) { return v ? fmt(format, *v) : "-"; }
+
+std::string summary_row(const char* name, const error_summary& s) {
+  const bool any = s.count > 0;
+  auto opt = [any](double v) { return any ? std::optional<double>(v) : std::nullopt; };
+  std::string row = pad_right(name, 10);
+  row += pad_left(std::to_string(s.count), 8);
+  row += pad_left(cell(opt(s.median_deg), "%.2f"), 12);
+  row += pad_left(cell(opt(s.p90_deg), "%.2f"), 10);
+  row += pad_left(cell(opt(100.0 * s.within_10_deg), "%.1f"), 12);
+  row += pad_left(cell(opt(s.median_distance_error_m), "%.3f"), 20);
+  row += pad_left(cell(s.right_sphere >= 0 ? opt(100.0 * s.right_sphere) : std::nullopt, "%.1f"), 16);
+  return row + "\n";
+}
+
+std::string rate_line(const char* name, double rate, std::size_t total, const char* what) {
+  std::string s = std::string(name) + ": ";
+  if (total == 0) return s + "- (no " + what + " frames)\n";
+  const auto hits = static_cast<long long>(std::llround(rate * static_cast<double>(total)));
+  return s + fmt("%.1f", 100.0 * rate) + " % (" + std::to_string(hits) + " of " + std::to_string(total) + " " +
+         what + " frames)\n";
+}
+
+const char* mode_text(const std::string& mode) {
+  if (mode == "azimuth") return "|azimuth difference| (azimuth only), degrees";
+  if (mode == "axis") return "|difference of angles to the line axis|, degrees";
+  return "angle between estimated and true directions, degrees";
+}
+
+}  // namespace
+
+nlohmann::json report::to_json() const {
+  return json{{"frames", frames},
+              {"truth_active_frames", truth_active_frames},
+              {"truth_silent_frames", truth_silent_frames},
+              {"detection_rate", number_or_null(detection_rate, truth_active_frames > 0)},
+              {"false_activity", number_or_null(false_activity, truth_silent_frames > 0)},
+              {"mode", mode},
+              {"peak_settle_s", number_or_null(peak_settle_s)},
+              {"estimate_settle_s", number_or_null(estimate_settle_s)},
+              {"peak", summary_json(peak)},
+              {"estimate", summary_json(estimate)}};
+}
+
+std::string report::to_table() const {
+  std::string s = "direction error: ";
+  s += mode_text(mode);
+  s += "\n";
+  s += pad_right("", 10) + pad_left("frames", 8) + pad_left("median deg", 12) + pad_left("p90 deg", 10) +
+       pad_left("<=10 deg %", 12) + pad_left("median dist err m", 20) + pad_left("right sphere %", 16) + "\n";
+  s += summary_row("peak", peak);
+  s += summary_row("estimate", estimate);
+  s += rate_line("detection rate", detection_rate, truth_active_frames, "truth-active");
+  s += rate_line("false activity", false_activity, truth_silent_frames, "truth-silent");
+  s += "frames: " + std::to_string(frames) + "; not scored near a change of position: " +
+       std::to_string(peak.settle_skipped) + " peak (window " + fmt("%.3f", peak_settle_s) + " s), " +
+       std::to_string(estimate.settle_skipped) + " estimate (settle " + fmt("%.3f", estimate_settle_s) + " s)\n";
+  return s;
+}
+
+std::string per_position_table(const std::vector<position_row>& rows) {
+  std::string s = pad_left("#", 3) + pad_left("from s", 8) + pad_left("to s", 8) + pad_left("azimuth", 9) +
+                  pad_left("elev", 7) + pad_left("dist m", 8) + pad_left("est n", 7) + pad_left("est deg", 9) +
+                  pad_left("peak n", 8) + pad_left("peak deg", 10) + pad_left("est dist err m", 16) + "\n";
+  for (const auto& r : rows) {
+    s += pad_left(std::to_string(r.index), 3);
+    s += pad_left(fmt("%.2f", r.t_start_s), 8);
+    s += pad_left(fmt("%.2f", r.t_end_s), 8);
+    s += pad_left(fmt("%.1f", r.azimuth_deg), 9);
+    s += pad_left(fmt("%.1f", r.elevation_deg), 7);
+    s += pad_left(fmt("%.2f", r.distance_m), 8);
+    s += pad_left(std::to_string(r.estimate_frames), 7);
+    s += pad_left(cell(r.estimate_median_deg, "%.1f"), 9);
+    s += pad_left(std::to_string(r.peak_frames), 8);
+    s += pad_left(cell(r.peak_median_deg, "%.1f"), 10);
+    s += pad_left(cell(r.estimate_median_distance_error_m, "%.2f"), 16);
+    s += "\n";
+  }
+  return s;
+}
+
+nlohmann::json per_position_json(const std::vector<position_row>& rows) {
+  json out = json::array();
+  for (const auto& r : rows) {
+    out.push_back(json{{"index", r.index},
+                       {"t_start_s", r.t_start_s},
+                       {"t_end_s", r.t_end_s},
+                       {"azimuth_deg", number_or_null(r.azimuth_deg)},
+                       {"elevation_deg", number_or_null(r.elevation_deg)},
+                       {"distance_m", number_or_null(r.distance_m)},
+                       {"peak_frames", r.peak_frames},
+                       {"estimate_frames", r.estimate_frames},
+                       {"estimate_median_deg", number_or_null(r.estimate_median_deg)},
+                       {"peak_median_deg", number_or_null(r.peak_median_deg)},
+                       {"estimate_median_distance_error_m", number_or_null(r.estimate_median_distance_error_m)},
+                       {"peak_median_distance_error_m", number_or_null(r.peak_median_distance_error_m)}});
+  }
+  return out;
+}
+
+}  // namespace earshot::eval

@@ -1,0 +1,898 @@
+// SPDX-License-Identifier: MIT
+// Tests of the config layer: the brace-syntax parser, settings_from_tree's validation and its diagnostics, the
+// shipped configs and the to_config_text round trip.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "earshot/config/settings.hpp"
+#include "earshot/config/tree.hpp"
+#include "earshot/core/error.hpp"
+
+#ifndef EARSHOT_SOURCE_DIR
+#define EARSHOT_SOURCE_DIR "."
+#endif
+
+namespace {
+
+using earshot::diagnostic;
+using earshot::input_error;
+using earshot::settings;
+using earshot::vec3;
+namespace config = earshot::config;
+
+std::string source_path(const std::string& rel) { return std::string(EARSHOT_SOURCE_DIR) + "/" + rel; }
+
+// Four microphones, two radii; every test below edits one line of it, so line numbers stay put.
+const std::string base_text =
+    "jack{\n"                                                // 1
+    "  max_number_of_channel: 4\n"                           // 2
+    "  capture_buffer_size: 4096\n"                          // 3
+    "  sample_rate: 48000\n"                                 // 4
+    "  micro_1{ posx: 0.1 posy: 0 posz: 0 }\n"               // 5
+    "  micro_2{ posx: -0.1 posy: 0 posz: 0 }\n"              // 6
+    "  micro_3{ posx: 0 posy: 0.1 posz: 0 }\n"               // 7
+    "  micro_4{ posx: 0 posy: 0 posz: 0.1 }\n"               // 8
+    "}\n"                                                    // 9
+    "refinement_count{\n"                                    // 10
+    "  refinement_distance_count: 2\n"                       // 11
+    "  refinement_distance_1{ refinement_distance: 0.5 }\n"  // 12
+    "  refinement_distance_2{ refinement_distance: 2 }\n"    // 13
+    "}\n";                                                   // 14
+
+// base_text with one exact substring replaced (which must be there).
+std::string edit(const std::string& from, const std::string& to, std::string text = base_text) {
+  const auto at = text.find(from);
+  if (at == std::string::npos) {
+    ADD_FAILURE() << "test bug: '" << from << "' not in the text";
+    return text;
+  }
+  return text.replace(at, from.size(), to);
+}
+
+settings load_text(const std::string& text) {
+  return earshot::settings_from_tree(config::parse_text(text, "t.conf"), "t.conf");
+}
+
+// The problems of a text that must be rejected (by the parser or by validation).
+std::vector<diagnostic> problems_of(const std::string& text) {
+  try {
+    load_text(text);
+  } catch (const input_error& e) {
+    return e.problems();
+  }
+  ADD_FAILURE() << "expected an input_error for:\n" << text;
+  return {};
+}
+
+std::string dump(const std::vector<diagnostic>& ps) {
+  std::string s;
+  for (const auto& p : ps) s += "  " + p.to_string() + "\n";
+  return s;
+}
+
+// The diagnostic for key_path; fails the test if there is none.
+diagnostic problem_at(const std::vector<diagnostic>& ps, const std::string& key_path) {
+  for (const auto& p : ps)
+    if (p.key_path == key_path) return p;
+  ADD_FAILURE() << "no diagnostic for '" << key_path << "' among:\n" << dump(ps);
+  return {};
+}
+
+void expect_problem(const std::vector<diagnostic>& ps, int line, int column, const std::string& key_path,
+                    const std::string& value, const std::string& message_part) {
+  const diagnostic d = problem_at(ps, key_path);
+  EXPECT_EQ(d.file, "t.conf") << d.to_string();
+  EXPECT_EQ(d.line, line) << d.to_string();
+  EXPECT_EQ(d.column, column) << d.to_string();
+  EXPECT_EQ(d.value, value) << d.to_string();
+  EXPECT_NE(d.message.find(message_part), std::string::npos)
+      << "message '" << d.message << "' lacks '" << message_part << "'";
+}
+
+bool same_vec(const vec3& a, const vec3& b) { return a.x == b.x && a.y == b.y && a.z == b.z; }
+
+// Every field but source_file.
+void expect_same_settings(const settings& a, const settings& b) {
+  EXPECT_EQ(a.num_channels, b.num_channels);
+  EXPECT_EQ(a.frame_samples, b.frame_samples);
+  EXPECT_EQ(a.sample_rate_hz, b.sample_rate_hz);
+  ASSERT_EQ(a.mic_positions_m.size(), b.mic_positions_m.size());
+  for (std::size_t i = 0; i < a.mic_positions_m.size(); ++i)
+    EXPECT_TRUE(same_vec(a.mic_positions_m[i], b.mic_positions_m[i])) << "micro_" << i + 1;
+  EXPECT_EQ(a.input_port_names, b.input_port_names);
+  EXPECT_EQ(a.output_port_names, b.output_port_names);
+  EXPECT_EQ(a.passthrough_filtered, b.passthrough_filtered);
+  EXPECT_EQ(a.radii_m, b.radii_m);
+  EXPECT_EQ(a.origin_is_centroid, b.origin_is_centroid);
+  EXPECT_EQ(a.hop_ms, b.hop_ms);
+  EXPECT_EQ(a.hop_samples, b.hop_samples);
+  EXPECT_EQ(a.recursion_depth, b.recursion_depth);
+  EXPECT_EQ(a.speed_of_sound_m_s, b.speed_of_sound_m_s);
+  EXPECT_EQ(a.band_low_hz, b.band_low_hz);
+  EXPECT_EQ(a.band_high_hz, b.band_high_hz);
+  EXPECT_EQ(a.noise_reduction, b.noise_reduction);
+  EXPECT_EQ(a.domain, b.domain);
+  EXPECT_EQ(a.weighting, b.weighting);
+  EXPECT_EQ(a.phat_beta, b.phat_beta);
+  EXPECT_EQ(a.interpolation, b.interpolation);
+  EXPECT_EQ(a.activity_threshold_sigma, b.activity_threshold_sigma);
+  EXPECT_EQ(a.activity_floor_window_s, b.activity_floor_window_s);
+  EXPECT_EQ(a.activity_floor_ratio, b.activity_floor_ratio);
+  EXPECT_EQ(a.average_frames, b.average_frames);
+  EXPECT_EQ(a.average_points, b.average_points);
+  EXPECT_EQ(a.sectors, b.sectors);
+  EXPECT_EQ(a.sector_alpha, b.sector_alpha);
+  EXPECT_EQ(a.sector_heights_m, b.sector_heights_m);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Parser
+
+TEST(config, parses_nested_blocks_keys_and_positions) {
+  const auto root = config::parse_text("a{\n  b: 1\n  c{\n    d: word\n  }\n}\n", "x.conf");
+  EXPECT_TRUE(root.is_block);
+  ASSERT_EQ(root.children.size(), 1u);
+  const auto& a = root.children[0];
+  EXPECT_EQ(a.name, "a");
+  EXPECT_TRUE(a.is_block);
+  EXPECT_EQ(a.line, 1);
+  EXPECT_EQ(a.column, 1);
+  ASSERT_EQ(a.children.size(), 2u);
+  EXPECT_EQ(a.children[0].name, "b");
+  EXPECT_FALSE(a.children[0].is_block);
+  EXPECT_EQ(a.children[0].value, "1");
+  EXPECT_EQ(a.children[0].line, 2);
+  EXPECT_EQ(a.children[0].column, 3);
+  EXPECT_EQ(a.children[0].value_line, 2);
+  EXPECT_EQ(a.children[0].value_column, 6);
+  const auto* c = a.find("c");
+  ASSERT_NE(c, nullptr);
+  EXPECT_TRUE(c->is_block);
+  ASSERT_NE(c->find("d"), nullptr);
+  EXPECT_EQ(c->find("d")->value, "word");
+  EXPECT_EQ(c->find("d")->line, 4);
+  EXPECT_EQ(c->find("d")->column, 5);
+  EXPECT_EQ(a.find("zzz"), nullptr);
+}
+
+TEST(config, colon_spacing_variants_all_parse) {
+  const auto root = config::parse_text("k1:1\nk2 :2\nk3: 3\nk4 : 4\nk5\t:\t5\n", "x.conf");
+  ASSERT_EQ(root.children.size(), 5u);
+  for (int i = 0; i < 5; ++i) {
+    EXPECT_EQ(root.children[i].name, "k" + std::to_string(i + 1));
+    EXPECT_EQ(root.children[i].value, std::to_string(i + 1));
+    EXPECT_FALSE(root.children[i].is_block);
+  }
+  EXPECT_EQ(root.children[3].value_column, 6);  // "k4 : 4"
+}
+
+TEST(config, one_line_blocks_and_space_separated_entries) {
+  const auto root = config::parse_text("micro_1{ posx: 0.08 posy: 0.06 posz: 0.02 } b{c{d:1}}e{}", "x.conf");
+  ASSERT_EQ(root.children.size(), 3u);
+  const auto& m = root.children[0];
+  ASSERT_EQ(m.children.size(), 3u);
+  EXPECT_EQ(m.children[0].value, "0.08");
+  EXPECT_EQ(m.children[1].value, "0.06");
+  EXPECT_EQ(m.children[2].name, "posz");
+  EXPECT_EQ(m.children[2].value, "0.02");
+  EXPECT_EQ(m.children[2].column, 32);
+  ASSERT_EQ(root.children[1].children.size(), 1u);
+  EXPECT_EQ(root.children[1].children[0].children[0].value, "1");
+  EXPECT_TRUE(root.children[2].is_block);
+  EXPECT_TRUE(root.children[2].children.empty());
+}
+
+TEST(config, comments_are_ignored_to_end_of_line) {
+  const auto root = config::parse_text("# head\nrate:48000# Hz\n  # k: 1\nb{ # open\n x: 2 # m\n} # done", "x.conf");
+  ASSERT_EQ(root.children.size(), 2u);
+  EXPECT_EQ(root.children[0].value, "48000");
+  ASSERT_EQ(root.children[1].children.size(), 1u);
+  EXPECT_EQ(root.children[1].children[0].value, "2");
+}
+
+TEST(config, quoted_strings_keep_spaces_colons_and_hashes) {
+  const auto root = config::parse_text("a: \"system:capture 1 # not a comment\" b: \"\" c: -1.5e-3 d: x/y,z+w", "x");
+  ASSERT_EQ(root.children.size(), 4u);
+  EXPECT_EQ(root.children[0].value, "system:capture 1 # not a comment");
+  EXPECT_EQ(root.children[0].value_column, 4);
+  EXPECT_EQ(root.children[1].value, "");
+  EXPECT_EQ(root.children[2].value, "-1.5e-3");
+  EXPECT_EQ(root.children[3].value, "x/y,z+w");
+}
+
+TEST(config, find_all_returns_every_child_with_the_name) {
+  const auto root = config::parse_text("a: 1 b: 2 a: 3 a{ }", "x");
+  const auto all = root.find_all("a");
+  ASSERT_EQ(all.size(), 3u);
+  EXPECT_EQ(all[1]->value, "3");
+  EXPECT_TRUE(all[2]->is_block);
+  EXPECT_EQ(root.find("a")->value, "1");
+}
+
+std::vector<diagnostic> syntax_problems(const std::string& text) {
+  try {
+    config::parse_text(text, "t.conf");
+  } catch (const input_error& e) {
+    return e.problems();
+  }
+  ADD_FAILURE() << "expected a syntax error for:\n" << text;
+  return {};
+}
+
+TEST(config, unclosed_block_is_reported_where_it_opens) {
+  const auto ps = syntax_problems("a{\n  b{\n    c: 1\n  }\n");
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);
+  EXPECT_EQ(ps[0].file, "t.conf");
+  EXPECT_EQ(ps[0].line, 1);
+  EXPECT_EQ(ps[0].column, 1);
+  EXPECT_EQ(ps[0].key_path, "a");
+  EXPECT_NE(ps[0].message.find("never closed"), std::string::npos);
+}
+
+TEST(config, stray_closing_brace) {
+  const auto ps = syntax_problems("a{ b: 1 }\n  }\n");
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);
+  EXPECT_EQ(ps[0].line, 2);
+  EXPECT_EQ(ps[0].column, 3);
+  EXPECT_EQ(ps[0].value, "}");
+  EXPECT_NE(ps[0].message.find("unmatched '}'"), std::string::npos);
+}
+
+TEST(config, missing_value_is_not_taken_from_the_next_line_or_entry) {
+  const auto ps = syntax_problems("m{\n  posx:\n  posy: 1 posz: posw: 2\n}\n");
+  ASSERT_EQ(ps.size(), 2u) << dump(ps);
+  EXPECT_EQ(ps[0].line, 2);
+  EXPECT_EQ(ps[0].column, 3);
+  EXPECT_EQ(ps[0].key_path, "m.posx");
+  EXPECT_NE(ps[0].message.find("missing value"), std::string::npos);
+  EXPECT_EQ(ps[1].line, 3);
+  EXPECT_EQ(ps[1].column, 11);
+  EXPECT_EQ(ps[1].key_path, "m.posz");
+}
+
+TEST(config, missing_colon) {
+  const auto ps = syntax_problems("jack{\n  sample_rate 48000\n}\n");
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);
+  EXPECT_EQ(ps[0].line, 2);
+  EXPECT_EQ(ps[0].column, 3);
+  EXPECT_EQ(ps[0].key_path, "jack.sample_rate");
+  EXPECT_EQ(ps[0].value, "48000");
+  EXPECT_NE(ps[0].message.find("missing ':'"), std::string::npos);
+}
+
+TEST(config, name_without_colon_or_brace_at_end_of_line) {
+  const auto ps = syntax_problems("a{\n  lonely\n  b: 1\n}\n");
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);
+  EXPECT_EQ(ps[0].line, 2);
+  EXPECT_EQ(ps[0].column, 3);
+  EXPECT_EQ(ps[0].key_path, "a.lonely");
+  EXPECT_NE(ps[0].message.find("expected ':'"), std::string::npos);
+}
+
+TEST(config, unterminated_string_and_bad_characters) {
+  const auto ps = syntax_problems("a: \"open\nb = 2\n");
+  ASSERT_GE(ps.size(), 2u) << dump(ps);
+  EXPECT_EQ(ps[0].line, 1);
+  EXPECT_EQ(ps[0].column, 4);
+  EXPECT_NE(ps[0].message.find("unterminated string"), std::string::npos);
+  bool saw_equals = false;
+  for (const auto& p : ps)
+    if (p.line == 2 && p.column == 3 && p.value == "=" && p.message.find("key: value") != std::string::npos)
+      saw_equals = true;
+  EXPECT_TRUE(saw_equals) << dump(ps);
+}
+
+TEST(config, all_syntax_errors_of_a_file_are_reported_in_order) {
+  const auto ps = syntax_problems("}\na{\n  x:\n  y 1\n  {\n");
+  // stray '}', missing value, missing ':', '{' without a name, unclosed a{.
+  ASSERT_EQ(ps.size(), 5u) << dump(ps);
+  EXPECT_EQ(ps[0].line, 1);
+  EXPECT_EQ(ps[1].line, 2);  // a{ never closed: reported where it opens
+  EXPECT_NE(ps[1].message.find("never closed"), std::string::npos);
+  EXPECT_EQ(ps[2].line, 3);
+  EXPECT_EQ(ps[3].line, 4);
+  EXPECT_EQ(ps[4].line, 5);
+  EXPECT_NE(ps[4].message.find("without a block name"), std::string::npos);
+  // The exception's text holds every line.
+  try {
+    config::parse_text("}\na{\n  x:\n  y 1\n  {\n", "t.conf");
+  } catch (const input_error& e) {
+    EXPECT_NE(std::string(e.what()).find("t.conf:4:3: a.y = 1:"), std::string::npos) << e.what();
+  }
+}
+
+TEST(config, absurd_nesting_is_refused_not_overflowed) {
+  std::string deep;
+  for (int i = 0; i < 100000; ++i) deep += "a{";
+  const auto ps = syntax_problems(deep);
+  ASSERT_EQ(ps.size(), 1u);
+  EXPECT_EQ(ps[0].column, 2 * 64 + 1);  // the 65th "a{"
+  EXPECT_NE(ps[0].message.find("nested more than 64 deep"), std::string::npos) << dump(ps);
+  std::string ok;
+  for (int i = 0; i < 64; ++i) ok += "a{";
+  ok += "k: 1";
+  for (int i = 0; i < 64; ++i) ok += "}";
+  EXPECT_NO_THROW(config::parse_text(ok, "t.conf"));
+}
+
+TEST(config, parse_file_of_a_missing_file_names_it) {
+  const std::string path = "/nonexistent/earshot/none.conf";
+  try {
+    config::parse_file(path);
+    FAIL() << "no error";
+  } catch (const input_error& e) {
+    ASSERT_EQ(e.problems().size(), 1u);
+    EXPECT_EQ(e.problems()[0].file, path);
+    EXPECT_NE(e.problems()[0].message.find("cannot open"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos);
+  }
+}
+
+TEST(config, load_settings_of_a_directory_or_missing_file_is_an_input_error) {
+  EXPECT_THROW(earshot::load_settings("/nonexistent/x.conf"), input_error);
+  try {
+    earshot::load_settings("/tmp");
+    FAIL() << "no error";
+  } catch (const input_error& e) {
+    EXPECT_EQ(e.problems().at(0).file, "/tmp");
+  }
+}
+
+TEST(config, edit_distance_counts_edits) {
+  EXPECT_EQ(config::edit_distance("", ""), 0);
+  EXPECT_EQ(config::edit_distance("abc", ""), 3);
+  EXPECT_EQ(config::edit_distance("kitten", "sitting"), 3);
+  EXPECT_EQ(config::edit_distance("posx", "posX"), 1);
+  EXPECT_EQ(config::edit_distance("flaw", "lawn"), 2);
+}
+
+TEST(config, nearest_suggests_plausible_typos_only) {
+  const std::vector<std::string> keys{"posx", "posy", "posz"};
+  EXPECT_EQ(config::nearest("posX", keys).value_or(""), "posx");
+  EXPECT_EQ(config::nearest("pos_y", keys).value_or(""), "posy");
+  EXPECT_FALSE(config::nearest("colour", keys).has_value());
+  EXPECT_FALSE(config::nearest("x", {"n", "l"}).has_value());
+  EXPECT_EQ(config::nearest("sampel_rate", {"sample_rate", "capture_buffer_size"}).value_or(""), "sample_rate");
+  EXPECT_FALSE(config::nearest("abc", {}).has_value());
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Shipped configs
+
+TEST(config, roman_conf_has_the_papers_setup) {
+  const settings s = earshot::load_settings(source_path("configs/roman.conf"));
+  EXPECT_EQ(s.num_channels, 6);
+  EXPECT_EQ(s.frame_samples, 4096);
+  EXPECT_EQ(s.sample_rate_hz, 48000.0);
+  const std::vector<vec3> mics{{0.080, 0.060, 0.020},   {0.080, -0.060, 0.000}, {-0.020, 0.090, -0.030},
+                               {-0.030, -0.080, 0.040}, {-0.090, 0.010, 0.010}, {0.010, 0.000, 0.100}};
+  ASSERT_EQ(s.mic_positions_m.size(), mics.size());
+  for (std::size_t i = 0; i < mics.size(); ++i) EXPECT_TRUE(same_vec(s.mic_positions_m[i], mics[i])) << i;
+  EXPECT_EQ(s.radii_m, (std::vector<double>{0.35, 0.65, 0.95, 2.0, 8.0}));
+  EXPECT_EQ(s.hop_ms, 50.0);
+  EXPECT_EQ(s.hop_samples, 2400);
+  EXPECT_EQ(s.recursion_depth, 4);
+  EXPECT_EQ(s.average_frames, 20);
+  EXPECT_EQ(s.average_points, 20);
+  EXPECT_EQ(s.sectors, 36);
+  EXPECT_EQ(s.sector_heights_m, (std::vector<double>{0.0, 0.5, -0.5}));
+  EXPECT_TRUE(s.origin_is_centroid);
+  EXPECT_EQ(s.num_pairs(), 15);
+  EXPECT_EQ(s.input_port_names, (std::vector<std::string>{"in_1", "in_2", "in_3", "in_4", "in_5", "in_6"}));
+  EXPECT_EQ(s.output_port_names.back(), "out_6");
+  EXPECT_EQ(s.source_file, source_path("configs/roman.conf"));
+}
+
+TEST(config, paper_only_conf_runs_on_defaults) {
+  const settings p = earshot::load_settings(source_path("configs/paper_only.conf"));
+  const settings r = earshot::load_settings(source_path("configs/roman.conf"));
+  // roman.conf writes the defaults out, so the two must agree everywhere.
+  expect_same_settings(p, r);
+  const settings d;
+  EXPECT_EQ(p.hop_samples, 2400);
+  EXPECT_EQ(p.speed_of_sound_m_s, d.speed_of_sound_m_s);
+  EXPECT_EQ(p.band_low_hz, 100.0);
+  EXPECT_EQ(p.band_high_hz, 8000.0);
+  EXPECT_FALSE(p.noise_reduction);
+  EXPECT_EQ(p.domain, earshot::beam_domain::frequency);
+  EXPECT_EQ(p.weighting, earshot::weighting_kind::phat);
+  EXPECT_EQ(p.interpolation, 4);
+  EXPECT_EQ(p.sector_alpha, 0.5);
+  EXPECT_EQ(p.activity_threshold_sigma, 6.0);
+  EXPECT_FALSE(p.passthrough_filtered);
+  EXPECT_EQ(p.output_port_names, (std::vector<std::string>{"out_1", "out_2", "out_3", "out_4", "out_5", "out_6"}));
+}
+
+TEST(config, example_arrays_have_their_geometry) {
+  struct expected_array {
+    const char* file;
+    int mics;
+    double circumradius_m;
+  };
+  for (const auto& e : {expected_array{"configs/circle6.conf", 6, 0.1}, expected_array{"configs/tetra4.conf", 4, 0.1},
+                        expected_array{"configs/cube8.conf", 8, 0.06 * std::sqrt(3.0)}}) {
+    SCOPED_TRACE(e.file);
+    const settings s = earshot::load_settings(source_path(e.file));
+    EXPECT_EQ(s.num_channels, e.mics);
+    EXPECT_EQ(s.radii_m, (std::vector<double>{0.35, 0.65, 0.95, 2.0, 8.0}));
+    const auto frame = s.mics_array_frame();
+    ASSERT_EQ(static_cast<int>(frame.size()), e.mics);
+    for (const auto& p : frame) EXPECT_NEAR(earshot::norm(p), e.circumradius_m, 1e-9);
+  }
+  const auto circle = earshot::load_settings(source_path("configs/circle6.conf")).mic_positions_m;
+  for (std::size_t i = 0; i + 1 < circle.size(); ++i)
+    EXPECT_NEAR(earshot::norm(circle[i + 1] - circle[i]), 0.1, 1e-9);  // hexagon side = radius
+  const auto tetra = earshot::load_settings(source_path("configs/tetra4.conf")).mic_positions_m;
+  for (std::size_t i = 0; i < tetra.size(); ++i)
+    for (std::size_t j = 0; j < i; ++j)
+      EXPECT_NEAR(earshot::norm(tetra[i] - tetra[j]), 0.1 * std::sqrt(8.0 / 3.0), 1e-9);
+}
+
+TEST(config, mics_array_frame_moves_origin_to_centroid_only_when_asked) {
+  const settings c = load_text(base_text);
+  const auto frame = c.mics_array_frame();
+  ASSERT_EQ(frame.size(), 4u);
+  vec3 sum;
+  for (const auto& p : frame) sum = sum + p;
+  EXPECT_NEAR(earshot::norm(sum), 0.0, 1e-15);
+  EXPECT_NEAR(frame[0].x, 0.1, 1e-15);
+  EXPECT_NEAR(frame[0].y, -0.025, 1e-15);
+  EXPECT_NEAR(frame[3].z, 0.075, 1e-15);
+  const settings w = load_text(base_text + "array{ origin: config }\n");
+  EXPECT_FALSE(w.origin_is_centroid);
+  const auto as_written = w.mics_array_frame();
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_TRUE(same_vec(as_written[i], w.mic_positions_m[i]));
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Values and derived settings
+
+TEST(config, base_text_is_valid_and_defaults_fill_the_rest) {
+  const settings s = load_text(base_text);
+  EXPECT_EQ(s.num_channels, 4);
+  EXPECT_EQ(s.radii_m, (std::vector<double>{0.5, 2.0}));
+  EXPECT_EQ(s.sector_heights_m, (std::vector<double>{0.0, 0.5, -0.5}));
+  EXPECT_EQ(s.input_port_names.size(), 4u);
+  EXPECT_EQ(s.hop_samples, 2400);
+}
+
+TEST(config, every_extra_key_is_read) {
+  const settings s = load_text(base_text +
+                               "array{ origin: config }\n"
+                               "frames{ hop_ms: 10.01 }\n"
+                               "grid{ recursion_depth: 2 }\n"
+                               "propagation{ speed_of_sound: 340.5 }\n"
+                               "filter{ band_low_hz: 0 band_high_hz: 24000 noise_reduction: on }\n"
+                               "beamformer{ domain: time weighting: phat_beta phat_beta: 0.6 interpolation: 8 }\n"
+                               "activity{ threshold_sigma: 4.5 floor_window_s: 7 floor_ratio: 1 }\n"
+                               "average{ n: 1000 l: 324 }\n"
+                               "sector_map{ sectors: 72 alpha: 1 height_count: 2 height_1{ height: 0.25 }\n"
+                               "            height_2{ height: -1 } }\n"
+                               "jack_ports{ passthrough: filtered input_2: \"mic two\" output_4: speaker }\n");
+  EXPECT_FALSE(s.origin_is_centroid);
+  EXPECT_EQ(s.hop_ms, 10.01);
+  EXPECT_EQ(s.hop_samples, 480);  // round(480.48)
+  EXPECT_EQ(s.recursion_depth, 2);
+  EXPECT_EQ(s.speed_of_sound_m_s, 340.5);
+  EXPECT_EQ(s.band_low_hz, 0.0);
+  EXPECT_EQ(s.band_high_hz, 24000.0);
+  EXPECT_TRUE(s.noise_reduction);
+  EXPECT_EQ(s.domain, earshot::beam_domain::time);
+  EXPECT_EQ(s.weighting, earshot::weighting_kind::phat_beta);
+  EXPECT_EQ(s.phat_beta, 0.6);
+  EXPECT_EQ(s.interpolation, 8);
+  EXPECT_EQ(s.activity_threshold_sigma, 4.5);
+  EXPECT_EQ(s.activity_floor_window_s, 7.0);
+  EXPECT_EQ(s.activity_floor_ratio, 1.0);
+  EXPECT_EQ(s.average_frames, 1000);
+  EXPECT_EQ(s.average_points, 324);  // all of 2 spheres x 162 points
+  EXPECT_EQ(s.sectors, 72);
+  EXPECT_EQ(s.sector_alpha, 1.0);
+  EXPECT_EQ(s.sector_heights_m, (std::vector<double>{0.25, -1.0}));
+  EXPECT_TRUE(s.passthrough_filtered);
+  EXPECT_EQ(s.input_port_names, (std::vector<std::string>{"in_1", "mic two", "in_3", "in_4"}));
+  EXPECT_EQ(s.output_port_names, (std::vector<std::string>{"out_1", "out_2", "out_3", "speaker"}));
+}
+
+TEST(config, integers_may_be_written_with_a_zero_fraction) {
+  const settings s = load_text(edit("max_number_of_channel: 4", "max_number_of_channel: 4.0"));
+  EXPECT_EQ(s.num_channels, 4);
+}
+
+TEST(config, defaults_adapt_to_low_sample_rates_and_short_frames) {
+  // 8 kHz: band_high_hz defaults to Nyquist, not 8000; 1024-sample frames: the 50 ms hop shrinks to a frame.
+  const settings s = load_text(edit("sample_rate: 48000", "sample_rate: 8000"));
+  EXPECT_EQ(s.band_high_hz, 4000.0);
+  EXPECT_EQ(s.hop_samples, 400);
+  const settings f = load_text(edit("capture_buffer_size: 4096", "capture_buffer_size: 1024"));
+  EXPECT_EQ(f.hop_samples, 1024);
+  EXPECT_NEAR(f.hop_ms, 1024 / 48.0, 1e-12);
+  // l defaults to at most the grid: depth 0 with two radii has 24 points, so l = 20 still fits; one radius: 12.
+  const settings g = load_text(edit("refinement_distance_count: 2\n", "refinement_distance_count: 1\n",
+                                    edit("  refinement_distance_2{ refinement_distance: 2 }\n", "")) +
+                               "grid{ recursion_depth: 0 }");
+  EXPECT_EQ(g.average_points, 12);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Validation: one problem at a time, with its place, key path, value and message
+
+TEST(config, non_integer_channel_count) {
+  const auto ps = problems_of(edit("max_number_of_channel: 4", "max_number_of_channel: 6.5"));
+  expect_problem(ps, 2, 26, "jack.max_number_of_channel", "6.5", "not an integer");
+  EXPECT_NE(problem_at(ps, "jack.max_number_of_channel").message.find("[2, 64]"), std::string::npos);
+}
+
+TEST(config, channel_count_out_of_range) {
+  expect_problem(problems_of(edit("max_number_of_channel: 4", "max_number_of_channel: 1")), 2, 26,
+                 "jack.max_number_of_channel", "1", "out of range");
+  expect_problem(problems_of(edit("max_number_of_channel: 4", "max_number_of_channel: 65")), 2, 26,
+                 "jack.max_number_of_channel", "65", "[2, 64]");
+}
+
+TEST(config, sample_rate_must_be_a_number_in_range) {
+  expect_problem(problems_of(edit("sample_rate: 48000", "sample_rate: 500")), 4, 16, "jack.sample_rate", "500",
+                 "[1000, 384000]");
+  expect_problem(problems_of(edit("sample_rate: 48000", "sample_rate: fast")), 4, 16, "jack.sample_rate", "fast",
+                 "not a number");
+  expect_problem(problems_of(edit("sample_rate: 48000", "sample_rate: 48k")), 4, 16, "jack.sample_rate", "48k",
+                 "not a number");
+  expect_problem(problems_of(edit("sample_rate: 48000", "sample_rate: nan")), 4, 16, "jack.sample_rate", "nan",
+                 "not a number");
+}
+
+TEST(config, capture_buffer_size_must_be_a_power_of_two) {
+  expect_problem(problems_of(edit("capture_buffer_size: 4096", "capture_buffer_size: 4000")), 3, 24,
+                 "jack.capture_buffer_size", "4000", "power of two");
+  expect_problem(problems_of(edit("capture_buffer_size: 4096", "capture_buffer_size: 32")), 3, 24,
+                 "jack.capture_buffer_size", "32", "[64, 65536]");
+  expect_problem(problems_of(edit("capture_buffer_size: 4096", "capture_buffer_size: 131072")), 3, 24,
+                 "jack.capture_buffer_size", "131072", "out of range");
+}
+
+TEST(config, non_numeric_coordinate) {
+  const auto ps = problems_of(edit("micro_4{ posx: 0 posy: 0 posz", "micro_4{ posx: 0 posy: abc posz"));
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);
+  expect_problem(ps, 8, 26, "jack.micro_4.posy", "abc", "not a number");
+  EXPECT_EQ(ps[0].to_string(), "t.conf:8:26: jack.micro_4.posy = abc: " + ps[0].message);
+}
+
+TEST(config, missing_microphone) {
+  const auto ps = problems_of(edit("  micro_3{ posx: 0 posy: 0.1 posz: 0 }\n", "\n"));
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);
+  expect_problem(ps, 1, 1, "jack.micro_3", "", "missing block 'micro_3");
+  EXPECT_NE(ps[0].message.find("max_number_of_channel is 4"), std::string::npos) << ps[0].message;
+}
+
+TEST(config, duplicated_microphone_block) {
+  const auto ps = problems_of(edit("micro_3{ posx: 0 posy: 0.1", "micro_2{ posx: 0 posy: 0.1"));
+  expect_problem(ps, 7, 3, "jack.micro_2", "", "duplicate block 'micro_2'");
+  EXPECT_NE(problem_at(ps, "jack.micro_2").message.find("first given at line 6, column 3"), std::string::npos);
+  expect_problem(ps, 1, 1, "jack.micro_3", "", "missing block");  // and micro_3 is now missing
+}
+
+TEST(config, duplicated_key) {
+  const auto ps = problems_of(edit("micro_1{ posx: 0.1 posy", "micro_1{ posx: 0.1 posx: 0.2 posy"));
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);
+  expect_problem(ps, 5, 22, "jack.micro_1.posx", "0.2", "duplicate key 'posx' in jack.micro_1");
+}
+
+TEST(config, duplicated_top_level_block) {
+  const auto ps = problems_of(base_text + "grid{ recursion_depth: 3 }\ngrid{ recursion_depth: 2 }\n");
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);
+  expect_problem(ps, 16, 1, "grid", "", "duplicate block 'grid' at the top level (first given at line 15");
+}
+
+TEST(config, microphone_beyond_the_count) {
+  const auto ps =
+      problems_of(edit("}\nrefinement_count{", "  micro_7{ posx: 0.2 posy: 0.2 posz: 0.2 }\n}\nrefinement_count{"));
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);
+  expect_problem(ps, 9, 3, "jack.micro_7", "", "beyond max_number_of_channel (4)");
+}
+
+TEST(config, microphone_missing_a_coordinate) {
+  const auto ps = problems_of(edit("micro_2{ posx: -0.1 posy: 0 posz: 0 }", "micro_2{ posx: -0.1 posy: 0 }"));
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);
+  expect_problem(ps, 6, 3, "jack.micro_2.posz", "", "missing required key 'posz' in jack.micro_2");
+}
+
+TEST(config, microphone_numbering_starts_at_one) {
+  const auto ps = problems_of(edit("micro_1{", "micro_0{"));
+  expect_problem(ps, 5, 3, "jack.micro_0", "", "numbering starts at 1");
+  expect_problem(ps, 1, 1, "jack.micro_1", "", "missing block");
+}
+
+TEST(config, coincident_microphones) {
+  const auto ps = problems_of(edit("micro_2{ posx: -0.1 posy", "micro_2{ posx: 0.1005 posy"));
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);
+  expect_problem(ps, 6, 3, "jack.micro_2", "", "from micro_1");
+  EXPECT_NE(ps[0].message.find("at least 1 mm apart"), std::string::npos);
+  // 1.5 mm apart is fine.
+  EXPECT_NO_THROW(load_text(edit("micro_2{ posx: -0.1 posy", "micro_2{ posx: 0.1015 posy")));
+}
+
+TEST(config, radius_count_must_match_blocks) {
+  const auto more = problems_of(edit("refinement_distance_count: 2", "refinement_distance_count: 3"));
+  ASSERT_EQ(more.size(), 1u) << dump(more);
+  expect_problem(more, 10, 1, "refinement_count.refinement_distance_3", "", "missing block 'refinement_distance_3");
+  const auto fewer = problems_of(edit("refinement_distance_count: 2", "refinement_distance_count: 1"));
+  ASSERT_EQ(fewer.size(), 1u) << dump(fewer);
+  expect_problem(fewer, 13, 3, "refinement_count.refinement_distance_2", "", "beyond refinement_distance_count (1)");
+}
+
+TEST(config, radius_block_needs_its_key_and_a_valid_radius) {
+  const auto ps = problems_of(edit("refinement_distance_2{ refinement_distance: 2 }", "refinement_distance_2{ }"));
+  expect_problem(ps, 13, 3, "refinement_count.refinement_distance_2.refinement_distance", "",
+                 "missing required key 'refinement_distance'");
+  expect_problem(problems_of(edit("refinement_distance: 2 ", "refinement_distance: 200 ")), 13, 47,
+                 "refinement_count.refinement_distance_2.refinement_distance", "200", "<= 100");
+  expect_problem(problems_of(edit("refinement_distance: 2 ", "refinement_distance: -2 ")), 13, 47,
+                 "refinement_count.refinement_distance_2.refinement_distance", "-2", "> 0");
+}
+
+TEST(config, duplicate_radii) {
+  const auto ps = problems_of(edit("refinement_distance: 2 ", "refinement_distance: 0.5 "));
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);
+  expect_problem(ps, 13, 47, "refinement_count.refinement_distance_2.refinement_distance", "0.5", "duplicate radius");
+  EXPECT_NE(ps[0].message.find("refinement_distance_1"), std::string::npos);
+}
+
+TEST(config, radius_inside_the_array) {
+  // The farthest microphone is about 0.106 m from the centroid.
+  const auto ps = problems_of(edit("refinement_distance: 0.5 ", "refinement_distance: 0.1 "));
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);
+  expect_problem(ps, 12, 47, "refinement_count.refinement_distance_1.refinement_distance", "0.1", "inside the array");
+  EXPECT_NE(ps[0].message.find("centroid"), std::string::npos);
+  EXPECT_NO_THROW(load_text(edit("refinement_distance: 0.5 ", "refinement_distance: 0.11 ")));
+  // With origin: config the distances are from (0, 0, 0): exactly 0.1, so 0.1 is still inside.
+  const auto cfg =
+      problems_of(edit("refinement_distance: 0.5 ", "refinement_distance: 0.1 ") + "array{ origin: config }\n");
+  EXPECT_NE(problem_at(cfg, "refinement_count.refinement_distance_1.refinement_distance").message.find("config"),
+            std::string::npos);
+}
+
+TEST(config, unknown_key_suggests_the_nearest) {
+  const auto ps = problems_of(edit("micro_1{ posx:", "micro_1{ posX:"));
+  const diagnostic d = problem_at(ps, "jack.micro_1.posX");
+  EXPECT_EQ(d.line, 5);
+  EXPECT_EQ(d.column, 12);
+  EXPECT_EQ(d.value, "0.1");
+  EXPECT_EQ(d.message, "unknown key 'posX' in jack.micro_1; did you mean 'posx'?");
+  EXPECT_EQ(ps.size(), 1u) << dump(ps);  // the suggestion stands for "posx is missing"
+  // Without a close match, the missing key is reported too.
+  const auto far = problems_of(edit("micro_1{ posx:", "micro_1{ colour:"));
+  ASSERT_EQ(far.size(), 2u) << dump(far);
+  expect_problem(far, 5, 3, "jack.micro_1.posx", "", "missing required key 'posx' in jack.micro_1");
+  EXPECT_NE(problem_at(far, "jack.micro_1.colour").message.find("known here: posx, posy, posz"), std::string::npos);
+}
+
+TEST(config, unknown_names_at_every_level) {
+  const auto top = problems_of(base_text + "grd{ recursion_depth: 3 }\n");
+  ASSERT_EQ(top.size(), 1u) << dump(top);
+  EXPECT_EQ(top[0].message, "unknown block 'grd' at the top level; did you mean 'grid'?");
+  EXPECT_EQ(top[0].line, 15);
+  const auto jack = problems_of(edit("sample_rate: 48000", "sampel_rate: 48000"));
+  expect_problem(jack, 4, 3, "jack.sampel_rate", "48000", "did you mean 'sample_rate'?");
+  const auto mic = problems_of(edit("micro_3{", "mikro_3{"));
+  expect_problem(mic, 7, 3, "jack.mikro_3", "", "did you mean 'micro_3'?");
+  EXPECT_EQ(mic.size(), 1u) << dump(mic);
+  const auto far = problems_of(base_text + "tracker{ particles: 100 }\n");
+  ASSERT_EQ(far.size(), 1u);
+  EXPECT_NE(far[0].message.find("known here: jack, refinement_count"), std::string::npos) << far[0].message;
+  const auto inner = problems_of(base_text + "average{ m: 3 }\n");
+  expect_problem(inner, 15, 10, "average.m", "3", "unknown key 'm' in average");
+}
+
+TEST(config, scalar_where_a_block_belongs_and_the_reverse) {
+  const auto ps = problems_of(edit("  micro_1{ posx: 0.1 posy: 0 posz: 0 }", "  micro_1: 5"));
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);  // and no "missing micro_1" on top of it
+  expect_problem(ps, 5, 3, "jack.micro_1", "5", "must be a block");
+  const auto rev = problems_of(edit("sample_rate: 48000", "sample_rate{ hz: 48000 }"));
+  ASSERT_EQ(rev.size(), 1u) << dump(rev);
+  expect_problem(rev, 4, 3, "jack.sample_rate", "", "is a key");
+  const auto top = problems_of(base_text + "grid: 4\n");
+  expect_problem(top, 15, 1, "grid", "4", "must be a block");
+}
+
+TEST(config, required_blocks_and_keys) {
+  const auto empty = problems_of("");
+  ASSERT_EQ(empty.size(), 2u) << dump(empty);
+  EXPECT_EQ(problem_at(empty, "jack").line, 0);
+  EXPECT_NE(problem_at(empty, "refinement_count").message.find("missing required block"), std::string::npos);
+  const auto no_count = problems_of(edit("  max_number_of_channel: 4\n", "\n"));
+  ASSERT_EQ(no_count.size(), 1u) << dump(no_count);
+  expect_problem(no_count, 1, 1, "jack.max_number_of_channel", "", "missing required key");
+  const auto no_radii = problems_of(edit("  refinement_distance_count: 2\n", "\n"));
+  expect_problem(no_radii, 10, 1, "refinement_count.refinement_distance_count", "", "missing required key");
+}
+
+struct range_case {
+  std::string block;  // appended as line 15
+  std::string key_path;
+  std::string value;
+  std::string message_part;
+};
+
+TEST(config, ranges_of_the_extra_blocks) {
+  const std::vector<range_case> cases{
+      {"grid{ recursion_depth: 7 }", "grid.recursion_depth", "7", "[0, 6]"},
+      {"grid{ recursion_depth: 2.5 }", "grid.recursion_depth", "2.5", "not an integer"},
+      {"propagation{ speed_of_sound: 100 }", "propagation.speed_of_sound", "100", "[200, 500]"},
+      {"filter{ band_low_hz: -1 }", "filter.band_low_hz", "-1", ">= 0"},
+      {"filter{ band_low_hz: 9000 }", "filter.band_low_hz", "9000", "must be below band_high_hz (8000 Hz)"},
+      {"filter{ band_low_hz: 600 band_high_hz: 500 }", "filter.band_low_hz", "600", "must be below"},
+      {"filter{ band_high_hz: 30000 }", "filter.band_high_hz", "30000", "at most 24000 Hz"},
+      {"filter{ noise_reduction: yes }", "filter.noise_reduction", "yes", "expected one of: on, off"},
+      {"beamformer{ phat_beta: 1.5 }", "beamformer.phat_beta", "1.5", "[0, 1]"},
+      {"beamformer{ interpolation: 0 }", "beamformer.interpolation", "0", "[1, 16]"},
+      {"beamformer{ interpolation: 17 }", "beamformer.interpolation", "17", "out of range"},
+      {"beamformer{ weighting: phat_bta }", "beamformer.weighting", "phat_bta", "did you mean 'phat_beta'?"},
+      {"beamformer{ domain: space }", "beamformer.domain", "space", "frequency, time"},
+      {"activity{ threshold_sigma: 0 }", "activity.threshold_sigma", "0", "> 0"},
+      {"activity{ floor_window_s: -1 }", "activity.floor_window_s", "-1", "> 0"},
+      {"activity{ floor_ratio: 0.5 }", "activity.floor_ratio", "0.5", ">= 1"},
+      {"average{ n: 0 }", "average.n", "0", "[1, 1000]"},
+      {"average{ n: 1001 }", "average.n", "1001", "[1, 1000]"},
+      {"average{ l: 0 }", "average.l", "0", ">= 1"},
+      {"average{ l: 5125 }", "average.l", "5125", "more than the 5124 points of the grid"},
+      {"sector_map{ sectors: 3 }", "sector_map.sectors", "3", "[4, 360]"},
+      {"sector_map{ sectors: 361 }", "sector_map.sectors", "361", "[4, 360]"},
+      {"sector_map{ alpha: 0 }", "sector_map.alpha", "0", "(0, 1]"},
+      {"sector_map{ alpha: 1.01 }", "sector_map.alpha", "1.01", "(0, 1]"},
+      {"frames{ hop_ms: 0 }", "frames.hop_ms", "0", "> 0"},
+      {"frames{ hop_ms: 0.01 }", "frames.hop_ms", "0.01", "shorter than one sample"},
+      {"frames{ hop_ms: 100 }", "frames.hop_ms", "100", "longer than capture_buffer_size (4096 samples)"},
+      {"array{ origin: middle }", "array.origin", "middle", "centroid, config"},
+      {"jack_ports{ passthrough: cooked }", "jack_ports.passthrough", "cooked", "raw, filtered"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.block);
+    const auto ps = problems_of(base_text + c.block + "\n");
+    ASSERT_EQ(ps.size(), 1u) << dump(ps);
+    const int column = static_cast<int>(c.block.rfind(" " + c.value)) + 2;
+    expect_problem(ps, 15, column, c.key_path, c.value, c.message_part);
+  }
+  // The edges of the ranges are accepted.
+  EXPECT_NO_THROW(load_text(base_text + "average{ n: 1 l: 5124 }\nframes{ hop_ms: 85.3 }\n"
+                                        "sector_map{ sectors: 4 alpha: 1 }\nbeamformer{ phat_beta: 0 }\n"
+                                        "filter{ band_high_hz: 24000 }\ngrid{ recursion_depth: 4 }\n"));
+}
+
+TEST(config, sector_heights_follow_the_count_idiom) {
+  const auto missing = problems_of(base_text + "sector_map{ height_count: 2 height_1{ height: 1 } }\n");
+  ASSERT_EQ(missing.size(), 1u) << dump(missing);
+  expect_problem(missing, 15, 1, "sector_map.height_2", "", "missing block 'height_2");
+  const auto extra = problems_of(base_text + "sector_map{ height_1{ height: 1 } }\n");
+  expect_problem(extra, 15, 1, "sector_map.height_count", "", "missing required key 'height_count'");
+  const auto dup =
+      problems_of(base_text + "sector_map{ height_count: 2 height_1{ height: 1 } height_2{ height: 1 } }\n");
+  ASSERT_EQ(dup.size(), 1u) << dump(dup);
+  expect_problem(dup, 15, 69, "sector_map.height_2.height", "1", "duplicate height");
+  const auto beyond =
+      problems_of(base_text + "sector_map{ height_count: 1 height_1{ height: 1 } height_2{ height: 2 } }\n");
+  expect_problem(beyond, 15, 51, "sector_map.height_2", "", "beyond height_count (1)");
+}
+
+TEST(config, jack_port_names) {
+  const auto beyond = problems_of(base_text + "jack_ports{ input_5: x }\n");
+  ASSERT_EQ(beyond.size(), 1u) << dump(beyond);
+  expect_problem(beyond, 15, 13, "jack_ports.input_5", "x", "beyond max_number_of_channel (4)");
+  const auto clash = problems_of(base_text + "jack_ports{ input_1: a input_3: a }\n");
+  ASSERT_EQ(clash.size(), 1u) << dump(clash);
+  expect_problem(clash, 15, 33, "jack_ports.input_3", "a", "used by both input_1 and input_3");
+  const auto clash_default = problems_of(base_text + "jack_ports{ output_2: in_1 }\n");
+  expect_problem(clash_default, 15, 23, "jack_ports.output_2", "in_1", "must be unique");
+  const auto empty = problems_of(base_text + "jack_ports{ output_2: \"\" }\n");
+  expect_problem(empty, 15, 23, "jack_ports.output_2", "", "empty port name");
+}
+
+TEST(config, several_problems_in_one_file_are_all_reported_in_file_order) {
+  std::string text = edit("sample_rate: 48000", "sample_rate: 4");
+  text = edit("posy: 0.1", "posy: x", text);
+  text = edit("refinement_distance_count: 2", "refinement_distance_count: two", text);
+  text += "average{ n: 0 }\nbeamformer{ wieghting: phat }\n";
+  const auto ps = problems_of(text);
+  ASSERT_EQ(ps.size(), 5u) << dump(ps);
+  EXPECT_EQ(ps[0].key_path, "jack.sample_rate");
+  EXPECT_EQ(ps[1].key_path, "jack.micro_3.posy");
+  EXPECT_EQ(ps[2].key_path, "refinement_count.refinement_distance_count");
+  EXPECT_EQ(ps[3].key_path, "average.n");
+  EXPECT_EQ(ps[4].key_path, "beamformer.wieghting");
+  EXPECT_NE(ps[4].message.find("did you mean 'weighting'?"), std::string::npos);
+  for (std::size_t i = 1; i < ps.size(); ++i) EXPECT_LT(ps[i - 1].line, ps[i].line);
+}
+
+TEST(config, syntax_errors_come_with_the_file_name_through_load_settings) {
+  const std::string path = ::testing::TempDir() + "earshot_bad_syntax.conf";
+  {
+    std::ofstream out(path);
+    out << "jack{\n  sample_rate 48000\n";
+  }
+  try {
+    earshot::load_settings(path);
+    FAIL() << "no error";
+  } catch (const input_error& e) {
+    ASSERT_EQ(e.problems().size(), 2u) << e.what();
+    EXPECT_EQ(e.problems()[0].file, path);
+    EXPECT_EQ(e.problems()[0].line, 1);  // jack{ never closed
+    EXPECT_EQ(e.problems()[1].line, 2);  // missing ':'
+  }
+  std::remove(path.c_str());
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// to_config_text
+
+TEST(config, to_config_text_round_trips_roman) {
+  const settings r = earshot::load_settings(source_path("configs/roman.conf"));
+  const std::string text = earshot::to_config_text(r);
+  const settings back = load_text(text);
+  expect_same_settings(r, back);
+  settings again = back;
+  again.source_file = r.source_file;
+  EXPECT_EQ(earshot::to_config_text(again), text) << "a second pass writes different text";
+  // Readable: every key written, with units.
+  for (const char* part : {"max_number_of_channel: 6",
+                           "sample_rate: 48000  # Hz",
+                           "micro_6{ posx: 0.01 posy: 0",
+                           "refinement_distance_5{ refinement_distance: 8 }  # m",
+                           "hop_ms: 50  # ms",
+                           "(2400 samples)",
+                           "recursion_depth: 4",
+                           "2562 points per sphere",
+                           "speed_of_sound: 343",
+                           "noise_reduction: off",
+                           "weighting: phat ",
+                           "phat_beta: 0.8",
+                           "n: 20",
+                           "l: 20",
+                           "height_3{ height: -0.5 }",
+                           "input_6: \"in_6\"",
+                           "output_1: \"out_1\"",
+                           "passthrough: raw",
+                           "floor_ratio: 1.5",
+                           "origin: centroid"})
+    EXPECT_NE(text.find(part), std::string::npos) << "missing '" << part << "' in:\n" << text;
+}
+
+TEST(config, to_config_text_round_trips_non_default_values) {
+  settings s = load_text(base_text + "array{ origin: config }\n");
+  s.mic_positions_m[0] = {0.1 + 1e-17, 1.0 / 3.0, -2e-7};  // needs every digit to come back exactly
+  s.frame_samples = 8192;
+  s.sample_rate_hz = 44100;
+  s.radii_m = {0.7, 1.0 / 7.0 + 0.5};
+  s.hop_ms = 23.3;
+  s.hop_samples = 1028;  // round(23.3 * 44.1) = round(1027.53)
+  s.recursion_depth = 3;
+  s.speed_of_sound_m_s = 331.3;
+  s.band_low_hz = 300;
+  s.band_high_hz = 3400;
+  s.noise_reduction = true;
+  s.domain = earshot::beam_domain::time;
+  s.weighting = earshot::weighting_kind::none;
+  s.phat_beta = 0.25;
+  s.interpolation = 1;
+  s.activity_threshold_sigma = 3.25;
+  s.activity_floor_window_s = 0.5;
+  s.activity_floor_ratio = 2;
+  s.average_frames = 7;
+  s.average_points = 3;
+  s.sectors = 8;
+  s.sector_alpha = 0.125;
+  s.sector_heights_m = {-0.3};
+  s.passthrough_filtered = true;
+  s.input_port_names = {"a b", "system:capture_2", "c", "d"};
+  s.output_port_names = {"o1", "o2", "o3", "o#4"};
+  const std::string text = earshot::to_config_text(s);
+  const settings back = load_text(text);
+  expect_same_settings(s, back);
+  EXPECT_EQ(back.weighting, earshot::weighting_kind::none);  // expect_same_settings compares it; be explicit too
+  EXPECT_EQ(back.mic_positions_m[0].y, 1.0 / 3.0);
+}
+
+}  // namespace
