@@ -20,3 +20,35 @@ foreach(layer unit property golden integration rt)
     gtest_discover_tests(test_${layer} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${layer})
   endif()
 endforeach()
+
+# The JACK test client (tests/tools/jack_player.cpp): plays a WAV into earshot's inputs and checks its outputs.
+if(TARGET earshot_jack)
+  add_executable(jack_player tools/jack_player.cpp)
+  target_compile_options(jack_player PRIVATE ${EARSHOT_WARNINGS})
+  target_link_libraries(jack_player PRIVATE PkgConfig::JACK PkgConfig::SNDFILE)
+  if(TARGET test_integration)
+    add_dependencies(test_integration jack_player)
+    target_compile_definitions(test_integration PRIVATE EARSHOT_JACK_PLAYER="$<TARGET_FILE:jack_player>")
+  endif()
+endif()
+
+# The SPSC ring's tests again under ThreadSanitizer (the ring is header-only, so no library is rebuilt), when the
+# compiler can build with -fsanitize=thread and no other sanitizer is on.
+if(NOT EARSHOT_SANITIZE AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/rt/test_ring.cpp)
+  include(CheckCXXSourceCompiles)
+  set(CMAKE_REQUIRED_FLAGS -fsanitize=thread)
+  set(CMAKE_REQUIRED_LINK_OPTIONS -fsanitize=thread)
+  check_cxx_source_compiles("#include <atomic>\nint main() { std::atomic<int> a{0}; return a.load(); }"
+                            EARSHOT_TSAN_WORKS)
+  unset(CMAKE_REQUIRED_FLAGS)
+  unset(CMAKE_REQUIRED_LINK_OPTIONS)
+  if(EARSHOT_TSAN_WORKS)
+    add_executable(test_rt_tsan rt/test_ring.cpp)
+    target_compile_options(test_rt_tsan PRIVATE ${EARSHOT_WARNINGS} -fsanitize=thread -g -O1)
+    target_link_options(test_rt_tsan PRIVATE -fsanitize=thread)
+    target_include_directories(test_rt_tsan PRIVATE ${PROJECT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR})
+    target_link_libraries(test_rt_tsan PRIVATE GTest::gtest GTest::gtest_main Threads::Threads)
+    gtest_discover_tests(test_rt_tsan DISCOVERY_TIMEOUT 60 TEST_SUFFIX .tsan PROPERTIES LABELS rt
+                         ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1")
+  endif()
+endif()

@@ -2,6 +2,7 @@
 // The simulator (sim/scene.hpp): fractional delays and 1/r against geometry, seeded repeatability, sensor-noise
 // SNR, hop and path motion, start/stop silence, the speech-like signal, scene-file errors, audio files.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -11,8 +12,6 @@
 #include <numbers>
 #include <string>
 #include <vector>
-
-#include <unistd.h>
 
 #include "earshot/config/tree.hpp"
 #include "earshot/core/error.hpp"
@@ -333,13 +332,15 @@ TEST(sim, speech_like_is_broadband_with_pauses) {
     for (int k = -half; k <= half; ++k) {
       const double wc = 2.0 * std::numbers::pi * cutoff_hz / fs;
       const double lowpass = k == 0 ? wc / std::numbers::pi : std::sin(wc * k) / (std::numbers::pi * k);
-      const double window = 0.42 + 0.5 * std::cos(std::numbers::pi * k / half) + 0.08 * std::cos(2 * std::numbers::pi * k / half);
+      const double window =
+          0.42 + 0.5 * std::cos(std::numbers::pi * k / half) + 0.08 * std::cos(2 * std::numbers::pi * k / half);
       h[static_cast<std::size_t>(k + half)] = ((k == 0 ? 1.0 : 0.0) - lowpass) * window;
     }
     double high = 0.0, total = 0.0;
     for (std::size_t n = half; n + half < x.size(); ++n) {
       double y = 0.0;
-      for (int k = -half; k <= half; ++k) y += h[static_cast<std::size_t>(k + half)] * x[n - static_cast<std::size_t>(k + half) + half];
+      for (int k = -half; k <= half; ++k)
+        y += h[static_cast<std::size_t>(k + half)] * x[n - static_cast<std::size_t>(k + half) + half];
       high += y * y;
       total += static_cast<double>(x[n]) * x[n];
     }
@@ -370,8 +371,8 @@ TEST(sim, speech_like_is_broadband_with_pauses) {
   EXPECT_NEAR(std::sqrt(sum / static_cast<double>(count)), 1.0, 0.15);
 
   // In a rendering, the truth of a speech source is several intervals.
-  const auto r = render(one_source_scene(fixed_source(signal_kind::speech, source_p), 6.0),
-                        make_settings({mic_a, mic_b}));
+  const auto r =
+      render(one_source_scene(fixed_source(signal_kind::speech, source_p), 6.0), make_settings({mic_a, mic_b}));
   EXPECT_GT(r.truth["sources"][0]["active"].size(), 1u);
 }
 
@@ -508,7 +509,8 @@ TEST(sim, file_signal_is_resolved_against_the_scene_folder_and_resampled) {
   const double file_fs = 16000.0;
   std::vector<float> rec(static_cast<std::size_t>(2.0 * file_fs), 0.0f);
   for (std::size_t n = 0; n < rec.size(); ++n)
-    if (n < 8000 || n >= 16000) rec[n] = static_cast<float>(0.3 * std::sin(2.0 * std::numbers::pi * 1000.0 * n / file_fs));
+    if (n < 8000 || n >= 16000)
+      rec[n] = static_cast<float>(0.3 * std::sin(2.0 * std::numbers::pi * 1000.0 * n / file_fs));
   write_audio((dir / "tone16k.wav").string(), rec, 1, file_fs);
   const auto scene_path = dir / "file.scene";
   {

@@ -1,0 +1,150 @@
+// SPDX-License-Identifier: MIT
+// Allocation guard: this test binary replaces the global operator new/delete with counting ones, and checks that
+// the real-time paths allocate nothing after warm-up: JACK's callback body (capture_path::process, raw and
+// band-passed, through a full ring and its drops) and pipeline::process.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <cstring>
+#include <new>
+#include <random>
+#include <vector>
+
+#include "earshot/dsp/iir_bandpass.hpp"
+#include "earshot/pipeline/pipeline.hpp"
+#include "support.hpp"
+#ifdef EARSHOT_HAVE_JACK
+#include "earshot/capture/jack_source.hpp"
+#endif
+
+namespace {
+std::atomic<long> allocations{0};
+thread_local bool counting = false;
+
+void* counted_alloc(std::size_t n) {
+  if (counting) allocations.fetch_add(1, std::memory_order_relaxed);
+  void* p = std::malloc(n == 0 ? 1 : n);
+  if (p == nullptr) throw std::bad_alloc();
+  return p;
+}
+void* counted_alloc_aligned(std::size_t n, std::align_val_t a) {
+  if (counting) allocations.fetch_add(1, std::memory_order_relaxed);
+  const auto align = static_cast<std::size_t>(a);
+  void* p = std::aligned_alloc(align, (n + align - 1) / align * align);
+  if (p == nullptr) throw std::bad_alloc();
+  return p;
+}
+
+// Counts the allocations made on this thread while it lives.
+class allocation_guard {
+ public:
+  allocation_guard() : start_(allocations.load()) { counting = true; }
+  ~allocation_guard() { counting = false; }
+  long count() const { return allocations.load() - start_; }
+
+ private:
+  long start_;
+};
+}  // namespace
+
+void* operator new(std::size_t n) { return counted_alloc(n); }
+void* operator new[](std::size_t n) { return counted_alloc(n); }
+void* operator new(std::size_t n, std::align_val_t a) { return counted_alloc_aligned(n, a); }
+void* operator new[](std::size_t n, std::align_val_t a) { return counted_alloc_aligned(n, a); }
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
+  try {
+    return counted_alloc(n);
+  } catch (...) {
+    return nullptr;
+  }
+}
+void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
+  try {
+    return counted_alloc(n);
+  } catch (...) {
+    return nullptr;
+  }
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+
+TEST(rt, allocation_guard_sees_allocations) {
+  allocation_guard g;
+  auto* v = new std::vector<int>(100);
+  const long seen = g.count();
+  delete v;
+  EXPECT_GE(seen, 2);  // the vector and its storage
+}
+
+#ifdef EARSHOT_HAVE_JACK
+namespace {
+void check_capture_path(bool filtered) {
+  earshot::settings s = earshot::test::config("roman.conf");
+  s.passthrough_filtered = filtered;
+  constexpr std::size_t period = 512;
+  const auto ch = static_cast<std::size_t>(s.num_channels);
+  earshot::capture_path path(s, s.sample_rate_hz, 8192);
+  earshot::iir_bandpass reference(s.band_low_hz, s.band_high_hz, s.sample_rate_hz, s.num_channels);
+  std::mt19937 rng(5);
+  std::normal_distribution<float> noise(0.0f, 0.3f);
+  std::vector<std::vector<float>> in(ch, std::vector<float>(period)), out(ch, std::vector<float>(period)),
+      expect(ch, std::vector<float>(period)), popped(ch, std::vector<float>(4096));
+  std::vector<const float*> in_ptrs(ch);
+  std::vector<float*> out_ptrs(ch), pop_ptrs(ch);
+  for (std::size_t c = 0; c < ch; ++c) {
+    in_ptrs[c] = in[c].data();
+    out_ptrs[c] = out[c].data();
+    pop_ptrs[c] = popped[c].data();
+  }
+  long allocated = 0, mismatched = 0;
+  for (int k = 0; k < 400; ++k) {
+    for (auto& v : in)
+      for (float& x : v) x = noise(rng);
+    for (std::size_t c = 0; c < ch; ++c) {
+      if (filtered)
+        reference.process(static_cast<int>(c), in[c].data(), expect[c].data(), period);
+      else
+        expect[c] = in[c];
+    }
+    {
+      allocation_guard g;  // warm-up: the first 10 periods are not counted
+      path.process(in_ptrs.data(), out_ptrs.data(), period, k);
+      if (k % 5 == 0) path.ring().pop(pop_ptrs.data(), 4096);  // a slow consumer: the ring fills and drops
+      if (k >= 10) allocated += g.count();
+    }
+    for (std::size_t c = 0; c < ch; ++c)
+      if (std::memcmp(out[c].data(), expect[c].data(), period * sizeof(float)) != 0) ++mismatched;
+  }
+  EXPECT_EQ(allocated, 0);
+  EXPECT_EQ(mismatched, 0) << (filtered ? "filtered" : "raw") << " pass-through differs from the reference";
+  EXPECT_GT(path.ring().dropped_frames(), 0u);  // the drop path ran too
+  EXPECT_EQ(path.ring().captured_frames(), 400u * period);
+}
+}  // namespace
+
+TEST(rt, capture_path_allocates_nothing_raw) { check_capture_path(false); }
+TEST(rt, capture_path_allocates_nothing_filtered) { check_capture_path(true); }
+#endif
+
+TEST(rt, pipeline_process_allocates_nothing_after_warm_up) {
+  const earshot::settings s = earshot::test::config("roman.conf");
+  earshot::pipeline p(s);
+  const earshot::audio_frame f = earshot::test::point_source_frame(s, {1.0, 0.5, 0.2}, 3);
+  earshot::frame_result r;
+  for (int i = 0; i < 3; ++i) p.process(f, r);
+  long allocated = 0;
+  {
+    allocation_guard g;
+    for (int i = 0; i < 25; ++i) p.process(f, r);  // 25 > average.n: the averaging window wraps
+    allocated = g.count();
+  }
+  EXPECT_EQ(allocated, 0);
+  EXPECT_TRUE(r.active);
+}
