@@ -1,0 +1,134 @@
+// SPDX-License-Identifier: MIT
+// Post-processing on hand-made maps: peak, activity detector, the paper's two-step average, sector maps (eq. 6).
+#include <gtest/gtest.h>
+
+#include "earshot/post/post.hpp"
+#include "support.hpp"
+
+using namespace earshot;
+
+namespace {
+settings small() {
+  settings s = test::config("roman.conf");
+  s.recursion_depth = 2;
+  return s;
+}
+}  // namespace
+
+TEST(post, peak_finds_the_maximum) {
+  energy_map m(10);
+  m.values = {0.1f, 0.5f, -0.2f, 0.7f, 0.69f, 0, 0, 0, 0, 0};
+  const auto p = find_peak(m);
+  EXPECT_EQ(p.index, 3u);
+  EXPECT_FLOAT_EQ(p.energy, 0.7f);
+}
+
+TEST(post, two_step_average_is_null_until_n_frames_then_weights_the_l_best) {
+  settings s = small();
+  s.average_frames = 3;
+  s.average_points = 2;
+  const sphere_grid g(s.radii_m, s.recursion_depth);
+  two_step_average avg(s, g);
+  energy_map m(g.num_points());
+  // Points 5 and 9 are the best two, the third best (point 20) sets the baseline: weights 0.6 - 0.2 and
+  // 0.4 - 0.2, so the estimate is (2/3) p5 + (1/3) p9.
+  std::fill(m.values.begin(), m.values.end(), 0.0f);
+  m.values[5] = 0.6f;
+  m.values[9] = 0.4f;
+  m.values[20] = 0.2f;
+  bool has = true;
+  vec3 est;
+  avg.process(m, has, est);
+  EXPECT_FALSE(has);
+  avg.process(m, has, est);
+  EXPECT_FALSE(has);
+  avg.process(m, has, est);
+  ASSERT_TRUE(has);
+  const vec3 expected = (2.0 / 3.0) * g.points()[5] + (1.0 / 3.0) * g.points()[9];
+  EXPECT_NEAR(norm(est - expected), 0.0, 1e-6);
+  // After n frames of another map, the old one is forgotten entirely.
+  std::fill(m.values.begin(), m.values.end(), 0.0f);
+  m.values[100] = 0.9f;
+  m.values[101] = 0.9f;
+  m.values[7] = 0.1f;
+  for (int i = 0; i < 3; ++i) avg.process(m, has, est);
+  EXPECT_NEAR(norm(est - 0.5 * (g.points()[100] + g.points()[101])), 0.0, 1e-6);
+}
+
+TEST(post, activity_needs_a_peak_well_above_noise_and_learns_a_steady_floor) {
+  settings s = small();
+  s.activity_floor_window_s = 2.0;  // 40 frames
+  activity_detector d(s);
+  activity_result r;
+  d.process(0.03f, 0.01f, r);  // snr 3: noise
+  EXPECT_FALSE(r.active);
+  EXPECT_LT(r.probability, 0.2f);
+  d.process(0.5f, 0.01f, r);  // snr 50
+  EXPECT_TRUE(r.active);
+  EXPECT_GT(r.probability, 0.9f);
+  // A sound that never stops becomes the floor once the window has filled: it no longer counts as active.
+  for (int i = 0; i < 39; ++i) {
+    d.process(0.2f, 0.01f, r);
+    EXPECT_TRUE(r.active) << i;
+  }
+  for (int i = 0; i < 10; ++i) d.process(0.2f, 0.01f, r);
+  EXPECT_FALSE(r.active);
+  EXPECT_GT(r.floor, 10.0f);
+  // Something clearly above that floor is active again.
+  d.process(0.5f, 0.01f, r);
+  EXPECT_TRUE(r.active);
+  // Zero noise sigma (digital silence) is never active and never NaN.
+  d.process(0.0f, 0.0f, r);
+  EXPECT_FALSE(r.active);
+  EXPECT_TRUE(std::isfinite(r.probability));
+}
+
+TEST(post, sector_cells_of_known_positions) {
+  const settings s = test::config("roman.conf");
+  const sphere_grid g(s.radii_m, 1);
+  const sector_mapper m(s, g);
+  int layer, sector, field;
+  m.cell_of(from_spherical_deg(0, 0, 1.0), layer, sector, field);
+  EXPECT_EQ(sector, 0);
+  EXPECT_EQ(layer, 0);
+  EXPECT_EQ(field, 2);  // 0.95 m field: borders 0.5, 0.8, 1.475, 5
+  m.cell_of(from_spherical_deg(4.9, 0, 0.4), layer, sector, field);
+  EXPECT_EQ(sector, 0);
+  EXPECT_EQ(field, 0);
+  m.cell_of(from_spherical_deg(5.1, 0, 0.7), layer, sector, field);
+  EXPECT_EQ(sector, 1);
+  EXPECT_EQ(field, 1);
+  m.cell_of(from_spherical_deg(-90, 0, 3.0), layer, sector, field);
+  EXPECT_EQ(sector, 27);  // -90 degrees = 270: sector 27 of 36
+  EXPECT_EQ(field, 3);
+  m.cell_of(from_spherical_deg(180, 0, 10.0), layer, sector, field);
+  EXPECT_EQ(sector, 18);
+  EXPECT_EQ(field, 4);
+  m.cell_of({1.0, 0.0, 0.45}, layer, sector, field);
+  EXPECT_EQ(layer, 1);  // heights 0, +0.5, -0.5: nearest is +0.5
+  m.cell_of({1.0, 0.0, -0.3}, layer, sector, field);
+  EXPECT_EQ(layer, 2);
+}
+
+TEST(post, sector_map_follows_eq6_and_stays_in_0_1) {
+  settings s = test::config("roman.conf");
+  s.sector_alpha = 0.5;
+  const sphere_grid g(s.radii_m, 2);
+  sector_mapper m(s, g);
+  energy_map e(g.num_points());
+  std::fill(e.values.begin(), e.values.end(), 0.0f);
+  // One bright point: its cell averages to the maximum, so after normalisation it is 1 in this frame.
+  const std::size_t bright = 3 * g.points_per_sphere() + 10;
+  e.values[bright] = 1.0f;
+  int layer, sector, field;
+  m.cell_of(g.points()[bright], layer, sector, field);
+  const std::size_t c = m.cell_index(layer, sector, field);
+  m.process(e, 1.0f);
+  EXPECT_FLOAT_EQ(m.values()[c], 0.5f);  // 0 * (1 - a) + 1 * a
+  m.process(e, 1.0f);
+  EXPECT_FLOAT_EQ(m.values()[c], 0.75f);
+  // Inactive frames decay the map: v (1 - a).
+  m.process(e, 0.0f);
+  EXPECT_FLOAT_EQ(m.values()[c], 0.375f);
+  for (float v : m.values()) EXPECT_TRUE(v >= 0.0f && v <= 1.0f);
+}
