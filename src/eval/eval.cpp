@@ -269,18 +269,18 @@ run_data parse_run(std::istream& in, const options& opt) {
     }
     const std::string type = j["type"].get<std::string>();
     if (type == "end") {
-      auto field = [&](const char* name, std::optional<double>& out) {
+      auto field = [&](const char* name, std::optional<double>& out, bool zero_ok) {
         const auto it = j.find(name);
         if (it == j.end() || it->is_null()) return;
-        if (!it->is_number() || !(it->get<double>() > 0)) {
-          problems.add(line_no, 0, name, it->dump(), "expected a positive number");
+        if (!it->is_number() || !(it->get<double>() > 0 || (zero_ok && it->get<double>() == 0))) {
+          problems.add(line_no, 0, name, it->dump(), zero_ok ? "expected a number >= 0" : "expected a positive number");
           return;
         }
         out = it->get<double>();
       };
-      field("hop_s", run.hop_s);
-      field("frame_s", run.frame_s);
-      field("average_n", run.average_n);
+      field("hop_s", run.hop_s, false);
+      field("frame_s", run.frame_s, false);
+      field("average_n", run.average_n, true);
       continue;
     }
     if (type != "frame") continue;
