@@ -80,7 +80,7 @@ void spectral_weighting::process(const spectra& in) noexcept {
 srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
     : num_channels_(s.num_channels), frame_samples_(s.frame_samples),
       num_pairs_(static_cast<int>(tdoa.num_pairs())), pairs_(tdoa.pairs()), weighting_(s),
-      ifft_(static_cast<std::size_t>(s.frame_samples), tdoa.num_pairs(), true),
+      ifft_(static_cast<std::size_t>(s.frame_samples), tdoa.num_pairs()),
       max_lag_(static_cast<int>(std::ceil(tdoa.max_abs())) + 1), up_(s.interpolation), half_taps_(8),
       row_(2 * max_lag_ * up_ + 2), num_points_(tdoa.num_points()), mics_(s.mics_array_frame()),
       samples_per_m_(s.sample_rate_hz / s.speed_of_sound_m_s) {
@@ -109,7 +109,10 @@ void srp_frequency::process(const spectra& in, energy_map& out) noexcept {
   weighting_.process(in);
   const int num_bins = frame_samples_ / 2 + 1;
   const bin_range band = weighting_.band();
-  cfloat* y = ifft_.input();  // bins outside the band stay zero: the plan preserves its input
+  // FFTW's c2r overwrites its input, so the bins outside the band are cleared every frame (measured: cheaper
+  // than a plan with FFTW_PRESERVE_INPUT, which doubled the inverse transforms' time).
+  cfloat* y = ifft_.input();
+  std::memset(static_cast<void*>(y), 0, sizeof(cfloat) * static_cast<std::size_t>(num_bins) * num_pairs_);
   for (int q = 0; q < num_pairs_; ++q) {
     const cfloat* wi = weighting_.channel(pairs_[static_cast<std::size_t>(q)].first);
     const cfloat* wj = weighting_.channel(pairs_[static_cast<std::size_t>(q)].second);
