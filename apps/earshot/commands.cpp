@@ -1,9 +1,11 @@
 // SPDX-License-Identifier: MIT
 #include "commands.hpp"
+#include "jack_commands.hpp"
 
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -39,10 +41,7 @@ int command_run(const run_args& a, const std::atomic<bool>& stop) {
     std::cout << to_config_text(s);
     return 0;
   }
-  if (a.jack) {
-    std::cerr << "earshot run: --jack: this build has no JACK capture yet (see issue 3)\n";
-    return 2;
-  }
+  if (a.jack) return command_run_jack(a, s, stop);
   line_writer out(a.output);
   run_options opt;
   opt.sector_maps = a.sector_maps;
@@ -57,7 +56,19 @@ int command_run(const run_args& a, const std::atomic<bool>& stop) {
 int command_simulate(const simulate_args& a) {
   const settings s = load_settings(a.config);
   const sim::scene sc = sim::load_scene(a.scene);
-  const sim::rendering r = sim::render(sc, s);
+  sim::rendering r = sim::render(sc, s);
+  // Samples are in physical units (a 0 dB source is unit RMS at 1 m); integer formats such as FLAC clip at +-1.
+  // Rather than write clipped audio, scale the whole rendering by one gain (invisible to PHAT) and record it.
+  float peak = 0.0f;
+  for (float v : r.interleaved) peak = std::max(peak, std::abs(v));
+  double gain = 1.0;
+  if (peak > 0.99f) {
+    gain = 0.9 / peak;
+    for (float& v : r.interleaved) v = static_cast<float>(v * gain);
+    std::cerr << "earshot simulate: peak " << peak << " would clip; scaled every channel by " << gain
+              << " (recorded as output_gain in the truth)\n";
+  }
+  r.truth["output_gain"] = gain;
   sim::write_audio(a.output, r.interleaved, r.num_channels, r.sample_rate_hz);
   std::ofstream t(a.truth);
   if (!t) throw runtime_failure("cannot create the truth file " + a.truth);
@@ -73,6 +84,8 @@ int command_eval(const eval_args& a) {
   eval::options opt;
   if (!a.config.empty()) opt.radii_m = load_settings(a.config).radii_m;
   opt.azimuth_only = a.azimuth_only;
+  opt.truth_name = a.truth;
+  opt.estimates_name = a.estimates;
   const eval::report r = eval::evaluate(truth, est, opt);
   if (a.json)
     std::cout << r.to_json().dump(1) << "\n";

@@ -203,9 +203,7 @@ std::string num(double v) {
   return buf;
 }
 
-std::string source_path(int id) {
-  return "scene.source_" + std::to_string(id);
-}
+std::string source_path(int id) { return "scene.source_" + std::to_string(id); }
 
 [[noreturn]] void fail(const scene& sc, const std::string& key_path, const std::string& message) {
   throw input_error(diagnostic{sc.source_file, 0, 0, key_path, "", message});
@@ -239,7 +237,9 @@ emission make_emission(const scene& sc, const source_spec& src, int id, std::siz
       for (float& v : sig) v = static_cast<float>(v * g);
       break;
     }
-    case signal_kind::pink: sig = pink_noise(len, fs, seed); break;
+    case signal_kind::pink:
+      sig = pink_noise(len, fs, seed);
+      break;
     case signal_kind::tone: {
       sig.resize(len);
       const double w = 2.0 * std::numbers::pi * src.tone_hz / fs;
@@ -247,7 +247,9 @@ emission make_emission(const scene& sc, const source_spec& src, int id, std::siz
         sig[k] = static_cast<float>(std::numbers::sqrt2 * std::sin(w * static_cast<double>(k)));
       break;
     }
-    case signal_kind::speech: sig = speech_like(len, fs, seed); break;
+    case signal_kind::speech:
+      sig = speech_like(len, fs, seed);
+      break;
     case signal_kind::file: {
       try {
         sig = read_first_channel(src.file, fs);
@@ -310,8 +312,9 @@ rendering render(const scene& sc, const settings& s) {
   if (!(fs > 0.0) || !std::isfinite(fs)) fail(sc, "jack.sample_rate", "the sample rate must be > 0");
   if (!(c > 0.0) || !std::isfinite(c)) fail(sc, "propagation.speed_of_sound", "the speed of sound must be > 0");
   if (mics.empty() || static_cast<int>(mics.size()) != s.num_channels)
-    fail(sc, "jack", "the array needs num_channels (" + std::to_string(s.num_channels) + ") microphones, got " +
-                         std::to_string(mics.size()));
+    fail(sc, "jack",
+         "the array needs num_channels (" + std::to_string(s.num_channels) + ") microphones, got " +
+             std::to_string(mics.size()));
   if (!(sc.duration_s > 0.0)) fail(sc, "scene.duration", "the duration must be > 0");
 
   // Checks that need the array or the sample rate, all reported together.
@@ -454,8 +457,7 @@ rendering render(const scene& sc, const settings& s) {
     std::vector<float> noise;
     if (noisy) noise = white_noise(num_frames, derive_seed(sc.seed, 1000 + m));
     for (std::size_t n = 0; n < num_frames; ++n)
-      out.interleaved[n * num_mics + m] =
-          clean[m][n] + (noisy ? static_cast<float>(sigma * noise[n]) : 0.0f);
+      out.interleaved[n * num_mics + m] = clean[m][n] + (noisy ? static_cast<float>(sigma * noise[n]) : 0.0f);
     clean[m].clear();
     clean[m].shrink_to_fit();
   }

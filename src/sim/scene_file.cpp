@@ -1,17 +1,16 @@
 // SPDX-License-Identifier: MIT
 // Scene files (docs/scene.md): the brace-syntax tree checked and turned into a sim::scene, with every problem of
 // the file collected into one input_error; the paper's demo scene; source positions over time.
+#include <sndfile.h>
+
 #include <algorithm>
 #include <charconv>
-#include <cstdio>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <limits>
 #include <map>
 #include <optional>
-#include <set>
-
-#include <sndfile.h>
 
 #include "earshot/config/tree.hpp"
 #include "earshot/core/error.hpp"
@@ -85,8 +84,7 @@ class reader {
           continue;
         }
         const auto [it, fresh] = out.keys.emplace(child.name, &child);
-        if (!fresh)
-          problem(child, child_path, "given twice (first at line " + std::to_string(it->second->line) + ")");
+        if (!fresh) problem(child, child_path, "given twice (first at line " + std::to_string(it->second->line) + ")");
         continue;
       }
       bool matched = false;
@@ -135,8 +133,7 @@ class reader {
 
   /// A number that must pass `ok`; `expected` says what is allowed.
   template <class Pred>
-  std::optional<double> number(const config::node& n, const std::string& path, const std::string& expected,
-                               Pred ok) {
+  std::optional<double> number(const config::node& n, const std::string& path, const std::string& expected, Pred ok) {
     const auto v = number(n, path, expected);
     if (v && !ok(*v)) {
       problem(n, path, "out of range; expected " + expected);
@@ -225,11 +222,10 @@ parsed_position read_position(reader& rd, const config::node& block, const std::
   return out;
 }
 
-void read_source(reader& rd, const config::node& block, const std::string& path, int id,
-                 const std::string& base_dir, double duration_s, scene& sc) {
-  const auto e = rd.check_block(block, path,
-                                {"signal", "tone_hz", "file", "level_db", "motion", "hop_s", "start_s", "stop_s"},
-                                {"position"});
+void read_source(reader& rd, const config::node& block, const std::string& path, int id, const std::string& base_dir,
+                 double duration_s, scene& sc) {
+  const auto e = rd.check_block(
+      block, path, {"signal", "tone_hz", "file", "level_db", "motion", "hop_s", "start_s", "stop_s"}, {"position"});
   source_spec src;
   src.id = id;
   auto sub = [&](const std::string& name) { return path + "." + name; };
@@ -256,8 +252,7 @@ void read_source(reader& rd, const config::node& block, const std::string& path,
       src.motion = *v;
   }
   if (const auto* n = key(e, "hop_s"))
-    if (const auto v = rd.number(*n, sub("hop_s"), "seconds per position, >= 0.01",
-                                 [](double x) { return x >= 0.01; }))
+    if (const auto v = rd.number(*n, sub("hop_s"), "seconds per position, >= 0.01", [](double x) { return x >= 0.01; }))
       src.hop_s = *v;
   const config::node* start_node = key(e, "start_s");
   if (start_node)
@@ -265,10 +260,10 @@ void read_source(reader& rd, const config::node& block, const std::string& path,
       src.start_s = *v;
   if (start_node && src.start_s >= duration_s)
     rd.problem(*start_node, sub("start_s"),
-               "at or after the end of the scene; expected a time before duration (" +
-                   num(duration_s) + " s)");
+               "at or after the end of the scene; expected a time before duration (" + num(duration_s) + " s)");
   if (const auto* n = key(e, "stop_s")) {
-    if (const auto v = rd.number(*n, sub("stop_s"), "a time in s, > start_s", [&](double x) { return x > src.start_s; }))
+    if (const auto v =
+            rd.number(*n, sub("stop_s"), "a time in s, > start_s", [&](double x) { return x > src.start_s; }))
       src.stop_s = *v;
   }
 
@@ -283,8 +278,9 @@ void read_source(reader& rd, const config::node& block, const std::string& path,
       SF_INFO info{};
       SNDFILE* f = sf_open(src.file.c_str(), SFM_READ, &info);
       if (f == nullptr) {
-        rd.problem(*n, sub("file"), std::string("cannot open ") + src.file + ": " + sf_strerror(nullptr) +
-                                         "; expected a readable WAV or FLAC file");
+        rd.problem(*n, sub("file"),
+                   std::string("cannot open ") + src.file + ": " + sf_strerror(nullptr) +
+                       "; expected a readable WAV or FLAC file");
       } else {
         if (info.frames < 1) rd.problem(*n, sub("file"), src.file + " holds no samples");
         sf_close(f);
@@ -331,9 +327,9 @@ void read_source(reader& rd, const config::node& block, const std::string& path,
       }
       if (!p.has_t) continue;  // already reported
       if (previous_t && p.point.t_s <= *previous_t)
-        rd.problem(*p.t_node, t_path,
-                   "waypoint times must increase; expected more than " + num(*previous_t) + " (t of " +
-                       previous_name + ")");
+        rd.problem(
+            *p.t_node, t_path,
+            "waypoint times must increase; expected more than " + num(*previous_t) + " (t of " + previous_name + ")");
       previous_t = p.point.t_s;
       previous_name = node->name;
     }
@@ -346,20 +342,28 @@ void read_source(reader& rd, const config::node& block, const std::string& path,
 
 const char* to_string(signal_kind k) noexcept {
   switch (k) {
-    case signal_kind::white: return "white";
-    case signal_kind::pink: return "pink";
-    case signal_kind::tone: return "tone";
-    case signal_kind::speech: return "speech";
-    case signal_kind::file: return "file";
+    case signal_kind::white:
+      return "white";
+    case signal_kind::pink:
+      return "pink";
+    case signal_kind::tone:
+      return "tone";
+    case signal_kind::speech:
+      return "speech";
+    case signal_kind::file:
+      return "file";
   }
   return "?";
 }
 
 const char* to_string(motion_kind k) noexcept {
   switch (k) {
-    case motion_kind::fixed: return "fixed";
-    case motion_kind::hop: return "hop";
-    case motion_kind::path: return "path";
+    case motion_kind::fixed:
+      return "fixed";
+    case motion_kind::hop:
+      return "hop";
+    case motion_kind::path:
+      return "path";
   }
   return "?";
 }
@@ -433,7 +437,8 @@ vec3 position_at(const source_spec& src, double t_s) {
   if (src.positions.empty()) return {};
   const auto& p = src.positions;
   switch (src.motion) {
-    case motion_kind::fixed: return p.front().position_m;
+    case motion_kind::fixed:
+      return p.front().position_m;
     case motion_kind::hop: {
       if (t_s < src.start_s || src.hop_s <= 0.0) return p.front().position_m;
       const auto k = static_cast<std::size_t>(std::floor((t_s - src.start_s) / src.hop_s));
@@ -461,9 +466,9 @@ scene demo_scene() {
     double azimuth_deg, range_m, height_m;
   };
   constexpr mark marks[] = {
-      {0, 1.0, 0.0},     {35, 1.5, 0.2},    {70, 0.8, -0.3},  {100, 2.0, 0.4},   {135, 1.2, 0.0},
-      {170, 2.5, 0.6},   {-160, 1.0, -0.4}, {-125, 2.9, 0.3}, {-95, 0.6, 0.1},   {-60, 1.8, -0.2},
-      {-30, 0.5, 0.25},  {-5, 2.2, -0.1},   {20, 2.8, 0.5},
+      {0, 1.0, 0.0},    {35, 1.5, 0.2},    {70, 0.8, -0.3},  {100, 2.0, 0.4}, {135, 1.2, 0.0},
+      {170, 2.5, 0.6},  {-160, 1.0, -0.4}, {-125, 2.9, 0.3}, {-95, 0.6, 0.1}, {-60, 1.8, -0.2},
+      {-30, 0.5, 0.25}, {-5, 2.2, -0.1},   {20, 2.8, 0.5},
   };
   scene sc;
   sc.source_file = "<demo>";

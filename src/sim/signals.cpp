@@ -1,15 +1,15 @@
 // SPDX-License-Identifier: MIT
 // Source signals of the simulator: seeded white and pink noise, the deterministic speech-like signal, the
 // energy-based activity detector used for the truth, and reading the first channel of an audio file.
+#include <samplerate.h>
+#include <sndfile.h>
+
 #include <algorithm>
 #include <array>
 #include <bit>
 #include <cmath>
 #include <numbers>
 #include <random>
-
-#include <samplerate.h>
-#include <sndfile.h>
 
 #include "earshot/core/error.hpp"
 #include "earshot/sim/scene.hpp"
@@ -248,8 +248,7 @@ std::vector<float> speech_like(std::size_t num_samples, double sample_rate_hz, s
   //    formant resonators that glide towards each syllable's vowel, plus a little high-passed aspiration noise.
   //    Unvoiced: white noise through a second-order high-pass at the fricative's cutoff (1.6-5.5 kHz) and a
   //    low-pass at 2.2 times that (at most 11 kHz).
-  std::vector<float> voiced_out(num_samples, 0.0f), fricative_out(num_samples, 0.0f),
-      aspiration_out(num_samples, 0.0f);
+  std::vector<float> voiced_out(num_samples, 0.0f), fricative_out(num_samples, 0.0f), aspiration_out(num_samples, 0.0f);
   std::vector<char> speech_mask(num_samples, 0);
   std::array<resonator, 4> formants;
   std::array<double, 4> formant_hz = vowels[0].formant_hz;

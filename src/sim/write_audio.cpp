@@ -1,12 +1,12 @@
 // SPDX-License-Identifier: MIT
 // Writing a rendering to disk: WAV (32-bit float) or FLAC (24-bit, clipped to [-1, 1]) by extension, via
 // libsndfile. Failures are runtime_failure naming the path.
+#include <sndfile.h>
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <filesystem>
-
-#include <sndfile.h>
 
 #include "earshot/core/error.hpp"
 #include "earshot/sim/scene.hpp"

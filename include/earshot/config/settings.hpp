@@ -15,6 +15,22 @@ namespace earshot {
 enum class beam_domain { frequency, time };
 enum class weighting_kind { phat, none, phat_beta };
 
+/// tracker{}: potential sources and the particle filter (track/potential.hpp, track/tracker.hpp; docs/config.md).
+struct tracker_settings {
+  bool enabled = true;                  ///< tracker.enabled: on|off
+  int potential_sources = 4;            ///< tracker.potential_sources: maxima searched per frame (ref. [6] Q)
+  int particles = 500;                  ///< tracker.particles: per tracked source
+  int seed = 1;                         ///< tracker.seed: the same seed repeats a run exactly
+  int max_sources = 8;                  ///< tracker.max_sources: tracks held at once, tentative ones included
+  double suppress_samples = 2.0;        ///< tracker.suppress_samples: lags zeroed around a found source's TDOAs
+  double direction_sigma_deg = 3.0;     ///< tracker.direction_sigma_deg: observation model, direction
+  double inverse_distance_sigma = 0.5;  ///< tracker.inverse_distance_sigma: observation model, 1/distance (1/m)
+  double new_source_prior = 0.1;        ///< tracker.new_source_prior: a real observation is a new source
+  int confirm_frames = 3;               ///< tracker.confirm_frames: observed frames before a track is reported
+  double remove_after_s = 0.5;          ///< tracker.remove_after_s: existence low this long: the track is removed
+  double resample_threshold = 0.5;      ///< tracker.resample_threshold: resample below this share of particles
+};
+
 struct settings {
   std::string source_file;  ///< where the settings came from (for messages)
 
@@ -50,7 +66,7 @@ struct settings {
   int interpolation = 4;         ///< beamformer.interpolation: upsampling of the cross-correlations
   // activity{}
   double activity_threshold_sigma = 6.0;  ///< activity.threshold_sigma: peak vs. uncorrelated-noise level
-  double activity_floor_window_s = 20.0;  ///< activity.floor_window_s: span of the adaptive noise floor
+  double activity_floor_window_s = 30.0;  ///< activity.floor_window_s: span of the adaptive noise floor
   double activity_floor_ratio = 1.5;      ///< activity.floor_ratio: peak must exceed floor times this
   // average{}
   int average_frames = 20;  ///< average.n (paper n)
@@ -59,6 +75,8 @@ struct settings {
   int sectors = 36;                              ///< sector_map.sectors
   double sector_alpha = 0.5;                     ///< sector_map.alpha (eq. 6 update factor)
   std::vector<double> sector_heights_m{0.0, 0.5, -0.5};  ///< sector_map.height_N.height
+  // tracker{}
+  tracker_settings tracker;
 
   /// Microphone positions in the array frame (origin moved to the centroid when origin is centroid).
   std::vector<vec3> mics_array_frame() const;
