@@ -211,19 +211,22 @@ srp_time::srp_time(const settings& s, const sphere_grid& grid)
       ifft_(static_cast<std::size_t>(s.frame_samples), static_cast<std::size_t>(s.num_channels) * phases),
       sum_(static_cast<std::size_t>(s.frame_samples)), num_points_(grid.num_points()), mics_(s.mics_array_frame()),
       samples_per_m_(s.sample_rate_hz / s.speed_of_sound_m_s) {
-  const auto& mics = mics_;
   shift_.resize(num_points_ * num_channels_);
   phase_.resize(num_points_ * num_channels_);
-  std::vector<double> d(mics.size());
-  for (std::size_t p = 0; p < num_points_; ++p) {
-    for (std::size_t m = 0; m < mics.size(); ++m)
-      d[m] = delay_samples(grid.points()[p], mics[m], s.speed_of_sound_m_s, s.sample_rate_hz);
-    const double first = *std::min_element(d.begin(), d.end());
-    for (std::size_t m = 0; m < mics.size(); ++m) {
-      const long eighths = std::lround((d[m] - first) * phases);
-      shift_[p * num_channels_ + m] = static_cast<std::int32_t>(eighths / phases);
-      phase_[p * num_channels_ + m] = static_cast<std::uint8_t>(eighths % phases);
-    }
+  for (std::size_t p = 0; p < num_points_; ++p)
+    advances(grid.points()[p], &shift_[p * num_channels_], &phase_[p * num_channels_]);
+}
+
+void srp_time::advances(vec3 point, std::int32_t* shift, std::uint8_t* phase) const noexcept {
+  // Each channel is advanced by its delay beyond the earliest one, in whole samples and 1/8 sample phases.
+  double d[64];
+  const int m = std::min(num_channels_, 64);
+  double first = 1e300;
+  for (int i = 0; i < m; ++i) first = std::min(first, d[i] = norm(point - mics_[static_cast<std::size_t>(i)]) * samples_per_m_);
+  for (int i = 0; i < m; ++i) {
+    const long eighths = std::lround((d[i] - first) * phases);
+    shift[i] = static_cast<std::int32_t>(eighths / phases);
+    phase[i] = static_cast<std::uint8_t>(eighths % phases);
   }
 }
 
@@ -274,15 +277,7 @@ float srp_time::energy_from(const std::int32_t* shift, const std::uint8_t* phase
 float srp_time::energy_at(vec3 point) const noexcept {
   std::int32_t shift[64];
   std::uint8_t phase[64];
-  double d[64];
-  const int m = std::min(num_channels_, 64);
-  double first = 1e300;
-  for (int i = 0; i < m; ++i) first = std::min(first, d[i] = norm(point - mics_[static_cast<std::size_t>(i)]) * samples_per_m_);
-  for (int i = 0; i < m; ++i) {
-    const long eighths = std::lround((d[i] - first) * phases);
-    shift[i] = static_cast<std::int32_t>(eighths / phases);
-    phase[i] = static_cast<std::uint8_t>(eighths % phases);
-  }
+  advances(point, shift, phase);
   return energy_from(shift, phase);
 }
 

@@ -115,6 +115,7 @@ class srp_time final : public srp_beamformer {
   double samples_per_m_;
   double energy_scale_ = 0;
   float energy_from(const std::int32_t* shift, const std::uint8_t* phase) const noexcept;
+  void advances(vec3 point, std::int32_t* shift, std::uint8_t* phase) const noexcept;
 };
 
 }  // namespace earshot
