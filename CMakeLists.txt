@@ -55,6 +55,8 @@ configure_file(apps/earshot/default_config.hpp.in ${CMAKE_BINARY_DIR}/generated/
 file(GLOB EARSHOT_APP_SOURCES CONFIGURE_DEPENDS apps/earshot/*.cpp)
 add_executable(earshot ${EARSHOT_APP_SOURCES})
 target_include_directories(earshot PRIVATE ${CMAKE_BINARY_DIR}/generated)
+# The viewer page and its npm packages (viewer/node_modules, installed by scripts/setup.sh), served by --serve.
+target_compile_definitions(earshot PRIVATE EARSHOT_VIEWER_DIR="${PROJECT_SOURCE_DIR}/viewer")
 target_compile_options(earshot PRIVATE ${EARSHOT_WARNINGS})
 target_link_libraries(earshot PRIVATE earshot_core CLI11::CLI11)
 if(TARGET earshot_jack)

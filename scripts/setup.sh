@@ -2,22 +2,33 @@
 # SPDX-License-Identifier: MIT
 # Installs the Debian packages earshot needs, only those missing. A fast no-op when all are present.
 # Usage: scripts/setup.sh [core|full]   (core: build + tests of the pipeline; full adds jackd and chromium)
+# Then `npm ci` in viewer/ (three.js for the viewer, playwright-core for its browser test), skipped when
+# viewer/node_modules is newer than viewer/package-lock.json.
 set -euo pipefail
 level=${1:-full}
 core=(build-essential cmake pkg-config libgtest-dev libgmock-dev libbenchmark-dev libfftw3-dev libsndfile1-dev
       libsamplerate0-dev nlohmann-json3-dev libcli11-dev espeak-ng sox flac)
-full=(jackd2 libjack-jackd2-dev)
+full=(jackd2 libjack-jackd2-dev chromium)
 pkgs=("${core[@]}")
 [ "$level" = full ] && pkgs+=("${full[@]}")
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
-[ ${#missing[@]} -eq 0 ] && exit 0
-echo "setup: installing ${missing[*]}" >&2
-SUDO=""
-[ "$(id -u)" -ne 0 ] && SUDO=sudo
-echo 'jackd2 jackd/tweak_rt_limits boolean false' | $SUDO debconf-set-selections 2>/dev/null || true
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+# Node 20 or later is expected (playwright-core); Debian's nodejs/npm only when there is no node at all.
+command -v npm >/dev/null 2>&1 || missing+=(nodejs npm)
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing ${missing[*]}" >&2
+  SUDO=""
+  [ "$(id -u)" -ne 0 ] && SUDO=sudo
+  echo 'jackd2 jackd/tweak_rt_limits boolean false' | $SUDO debconf-set-selections 2>/dev/null || true
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+viewer="$(cd "$(dirname "$0")/.." && pwd)/viewer"
+stamp="$viewer/node_modules/.package-lock.json"
+if [ ! -f "$stamp" ] || [ "$viewer/package-lock.json" -nt "$stamp" ] || [ "$viewer/package.json" -nt "$stamp" ]; then
+  echo "setup: npm ci in $viewer" >&2
+  (cd "$viewer" && npm ci --no-audit --no-fund --loglevel=error)
+fi

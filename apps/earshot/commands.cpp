@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 #include "commands.hpp"
 #include "jack_commands.hpp"
+#include "serve.hpp"
 
 #include <unistd.h>
 
@@ -49,6 +50,11 @@ int command_run(const run_args& a, const std::atomic<bool>& stop) {
   opt.realtime = a.realtime;
   opt.progress = !a.no_progress && isatty(STDERR_FILENO);
   opt.stop = &stop;
+  std::unique_ptr<net_server> server;  // --serve PORT (serve.hpp)
+  if (a.serve_port > 0) {
+    server = start_server(s, a.bind, a.serve_port);
+    feed_server(opt, *server, a.sector_maps);
+  }
   run_file(s, a.input, out, opt);
   return 0;
 }
@@ -162,6 +168,17 @@ int command_demo(const demo_args& a, const std::atomic<bool>& stop) {
         draw_view(fr, p, first);
         first = false;
       };
+    // The viewer server, only while the run lasts (so `make demo` ends by itself on machines without a browser).
+    std::unique_ptr<net_server> server;
+    if (!a.no_serve) {
+      try {
+        server = start_server(s, "127.0.0.1", 8765);
+      } catch (const runtime_failure&) {
+        server = start_server(s, "127.0.0.1", 0);  // 8765 is taken: any free port
+      }
+      if (!a.realtime) std::cerr << "earshot demo: (add --realtime to watch it in the viewer)\n";
+      feed_server(opt, *server, true);
+    }
     summary = run_file(s, wav, out, opt);
   }
   std::ifstream est(out_path);

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// The earshot command-line program: run, simulate, eval, demo (DESIGN.md "Commands").
+// The earshot command-line program: run, simulate, eval, demo, ports (DESIGN.md "Commands").
 // Exit codes: 0 at a clean end (or SIGINT/SIGTERM handled), 2 for usage, config and input-file errors,
 // 1 for runtime failures.
 #include <unistd.h>
@@ -12,6 +12,7 @@
 #include <iostream>
 
 #include "commands.hpp"
+#include "jack_commands.hpp"
 #include "earshot/core/error.hpp"
 
 namespace {
@@ -64,6 +65,10 @@ int main(int argc, char** argv) {
   demo_cmd->add_flag("--no-view", demo.no_view, "No live terminal view");
   demo_cmd->add_flag("--no-serve", demo.no_serve, "Do not start the viewer server");
 
+  std::string ports_server;
+  auto* ports_cmd = app.add_subcommand("ports", "List the JACK server's capture ports (for run --connect)");
+  ports_cmd->add_option("--jack-server", ports_server, "JACK server name (default: the usual one)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -89,6 +94,7 @@ int main(int argc, char** argv) {
     if (*sim_cmd) return command_simulate(sim);
     if (*eval_cmd) return command_eval(ev);
     if (*demo_cmd) return command_demo(demo, stop_requested);
+    if (*ports_cmd) return command_ports(ports_server);
   } catch (const earshot::input_error& e) {
     for (const auto& p : e.problems()) std::cerr << "earshot: error: " << p.to_string() << "\n";
     return 2;

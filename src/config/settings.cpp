@@ -383,7 +383,8 @@ std::vector<double> values_in_order(const numbered_values& nv) {
 const std::vector<field> top_fields{
     {"jack", true},     {"refinement_count", true}, {"array", true},      {"frames", true},
     {"grid", true},     {"propagation", true},      {"filter", true},     {"beamformer", true},
-    {"activity", true}, {"average", true},          {"sector_map", true}, {"jack_ports", true}};
+    {"activity", true}, {"average", true},          {"sector_map", true}, {"jack_ports", true},
+    {"tracker", true}};
 
 int grid_points(std::size_t num_radii, int depth) {
   return static_cast<int>(num_radii) * (10 * (1 << (2 * depth)) + 2);
@@ -685,6 +686,44 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
     }
   }
 
+  // --- tracker{} ---
+  {
+    const scanned t = open("tracker",
+                           {{"enabled", false},
+                            {"potential_sources", false},
+                            {"particles", false},
+                            {"seed", false},
+                            {"max_sources", false},
+                            {"suppress_samples", false},
+                            {"direction_sigma_deg", false},
+                            {"inverse_distance_sigma", false},
+                            {"new_source_prior", false},
+                            {"confirm_frames", false},
+                            {"remove_after_s", false},
+                            {"resample_threshold", false}},
+                           {});
+    tracker_settings& tr = st.tracker;
+    int enabled = tr.enabled ? 0 : 1;
+    ck.choice(t, "enabled", {"on", "off"}, enabled);
+    tr.enabled = enabled == 0;
+    ck.integer(t, "potential_sources", tr.potential_sources, in_range(1, 8),
+               "maxima searched per frame, an integer in [1, 8]");
+    ck.integer(t, "particles", tr.particles, in_range(16, 20000), "particles per source, an integer in [16, 20000]");
+    ck.integer(t, "seed", tr.seed, in_range(0, 1000000000), "a whole number in [0, 1000000000]");
+    ck.integer(t, "max_sources", tr.max_sources, in_range(1, 16), "tracks held at once, an integer in [1, 16]");
+    ck.number(t, "suppress_samples", tr.suppress_samples, in_range(0.0, 64.0), "samples, in [0, 64]");
+    ck.number(t, "direction_sigma_deg", tr.direction_sigma_deg, in_range(0.1, 45.0), "degrees, in [0.1, 45]");
+    ck.number(
+        t, "inverse_distance_sigma", tr.inverse_distance_sigma, [](double v) { return v > 0.0 && v <= 100.0; },
+        "1/m, > 0 and <= 100");
+    ck.number(
+        t, "new_source_prior", tr.new_source_prior, [](double v) { return v > 0.0 && v < 1.0; },
+        "a probability, in (0, 1)");
+    ck.integer(t, "confirm_frames", tr.confirm_frames, in_range(1, 100), "frames, an integer in [1, 100]");
+    ck.number(t, "remove_after_s", tr.remove_after_s, in_range(0.0, 60.0), "seconds, in [0, 60]");
+    ck.number(t, "resample_threshold", tr.resample_threshold, in_range(0.0, 1.0), "a share of particles, in [0, 1]");
+  }
+
   // --- jack_ports{} ---
   {
     const int n = channels_ok ? st.num_channels : 0;
@@ -793,6 +832,21 @@ std::string to_config_text(const settings& s) {
   o << "  height_count: " << s.sector_heights_m.size() << "  # sector maps\n";
   for (std::size_t i = 0; i < s.sector_heights_m.size(); ++i)
     o << "  height_" << i + 1 << "{ height: " << num(s.sector_heights_m[i]) << " }  # m\n";
+  o << "}\n";
+  const tracker_settings& tr = s.tracker;
+  o << "tracker{\n";
+  o << "  enabled: " << (tr.enabled ? "on" : "off") << "  # on | off: potential sources and tracks\n";
+  o << "  potential_sources: " << tr.potential_sources << "  # maxima searched per frame\n";
+  o << "  particles: " << tr.particles << "  # per tracked source\n";
+  o << "  seed: " << tr.seed << "  # random numbers of the particle filter\n";
+  o << "  max_sources: " << tr.max_sources << "  # tracks held at once, tentative ones included\n";
+  o << "  suppress_samples: " << num(tr.suppress_samples) << "  # lags zeroed around a found source's delays\n";
+  o << "  direction_sigma_deg: " << num(tr.direction_sigma_deg) << "  # degrees, observation model\n";
+  o << "  inverse_distance_sigma: " << num(tr.inverse_distance_sigma) << "  # 1/m, observation model\n";
+  o << "  new_source_prior: " << num(tr.new_source_prior) << "  # a real observation is a new source\n";
+  o << "  confirm_frames: " << tr.confirm_frames << "  # observed frames before a track is reported\n";
+  o << "  remove_after_s: " << num(tr.remove_after_s) << "  # s of low existence before a track is removed\n";
+  o << "  resample_threshold: " << num(tr.resample_threshold) << "  # share of particles (effective sample size)\n";
   o << "}\n";
   o << "jack_ports{\n";
   o << "  passthrough: " << (s.passthrough_filtered ? "filtered" : "raw") << "  # raw | filtered\n";

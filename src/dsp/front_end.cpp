@@ -47,13 +47,15 @@ band_filter::band_filter(const settings& s)
     }
     gains_[static_cast<std::size_t>(k)] = g;
   }
+  if (s.noise_reduction) noise_ = std::make_unique<noise_reducer>(s, band_.first, band_.last);
 }
 
-void band_filter::process(spectra& inout) const noexcept {
+void band_filter::process(spectra& inout) noexcept {
   for (int c = 0; c < inout.num_channels; ++c) {
     float* g = inout.gain(c);
     for (int k = 0; k < num_bins_; ++k) g[k] *= gains_[static_cast<std::size_t>(k)];
   }
+  if (noise_) noise_->process(inout);
 }
 
 }  // namespace earshot

@@ -6,8 +6,10 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <set>
 #include <utility>
 
+#include "assignment.hpp"
 #include "earshot/core/error.hpp"
 
 namespace earshot::eval {
@@ -79,6 +81,7 @@ struct frame_line {
   double t = 0;
   bool active = false;
   std::optional<vec3> peak, estimate;
+  std::vector<std::pair<long long, vec3>> tracks;  // id, position
 };
 
 struct run_data {
@@ -310,6 +313,25 @@ run_data parse_run(std::istream& in, const options& opt) {
       }
       (name[0] == 'p' ? f.peak : f.estimate) = p;
     }
+    if (const auto tr = j.find("tracks"); tr != j.end() && !tr->is_null()) {
+      if (!tr->is_array()) {
+        problems.add(line_no, 0, "tracks", snippet(tr->dump()), "expected an array of tracks");
+        ok = false;
+      } else {
+        for (std::size_t i = 0; i < tr->size(); ++i) {
+          const json& jt = (*tr)[i];
+          vec3 p;
+          const auto id = jt.is_object() ? jt.find("id") : jt.end();
+          if (!jt.is_object() || id == jt.end() || !id->is_number_integer() || !parse_point(jt, p)) {
+            problems.add(line_no, 0, key("tracks", i), snippet(jt.dump()),
+                         "expected an object with an integer id and numbers x, y, z (or azimuth, elevation)");
+            ok = false;
+            continue;
+          }
+          f.tracks.emplace_back(id->get<long long>(), p);
+        }
+      }
+    }
     if (ok) run.frames.push_back(f);
   }
   problems.throw_if_any();
@@ -470,6 +492,118 @@ match best_match(const Sources& sources, vec3 est, double t, const metric& m) {
   return best;
 }
 
+/// Scores the frame lines' tracks against the truth sources (eval.hpp track_report, docs/eval.md "Tracks").
+track_report score_tracks(const truth_data& td, const run_data& run, const options& opt, const windows& w,
+                          const metric& m) {
+  track_report out;
+  out.ospa_cutoff_deg = opt.ospa_cutoff_deg;
+  out.ospa_order = opt.ospa_order;
+  const std::size_t num_sources = td.sources.size();
+  std::vector<std::vector<double>> errors(num_sources);
+  std::vector<std::optional<long long>> last_id(num_sources);
+  out.sources.resize(num_sources);
+  for (std::size_t s = 0; s < num_sources; ++s) out.sources[s].id = td.sources[s].id;
+  std::set<long long> all_ids, assigned_ids, silent_ids;
+  std::size_t silent_frames = 0;
+  double ospa_sum = 0;
+  std::vector<std::size_t> active;
+  std::vector<vec3> truth_at;
+  std::vector<std::vector<double>> cost, dist;
+  for (const frame_line& f : run.frames) {
+    for (const auto& [id, p] : f.tracks) all_ids.insert(id);
+    if (!f.tracks.empty()) ++out.frames_with_tracks;
+    active.clear();
+    truth_at.clear();
+    for (std::size_t s = 0; s < num_sources; ++s)
+      if (td.sources[s].active_at(f.t)) {
+        active.push_back(s);
+        truth_at.push_back(td.sources[s].position_at(f.t));
+      }
+    if (active.empty() && !any_in_open(td.edges, f.t - opt.silence_margin_s, f.t + opt.silence_margin_s)) {
+      ++silent_frames;
+      for (const auto& [id, p] : f.tracks) silent_ids.insert(id);
+    }
+    // Errors between the active sources (rows) and the tracks (columns).
+    const std::size_t nt = f.tracks.size();
+    dist.assign(active.size(), std::vector<double>(nt, 0.0));
+    cost.assign(active.size(), std::vector<double>(nt, std::numeric_limits<double>::infinity()));
+    for (std::size_t a = 0; a < active.size(); ++a)
+      for (std::size_t k = 0; k < nt; ++k) {
+        dist[a][k] = m(f.tracks[k].second, truth_at[a]);
+        if (dist[a][k] <= opt.track_gate_deg) cost[a][k] = dist[a][k];
+      }
+    ospa_sum += detail::ospa(dist, active.size(), nt, opt.ospa_cutoff_deg, opt.ospa_order);
+    ++out.ospa_frames;
+    if (active.empty()) continue;
+    // As in CLEAR MOT: a source keeps last frame's track while that track is within the gate; the others are
+    // assigned most pairs first (an unassigned source costs more than any gated pair), then the smallest total
+    // error. Two tracks crossing each other thus do not swap sources on every frame.
+    std::vector<int> assign(active.size(), -1);
+    std::vector<char> taken(nt, 0);
+    for (std::size_t a = 0; a < active.size(); ++a) {
+      const auto& last = last_id[active[a]];
+      if (!last) continue;
+      for (std::size_t k = 0; k < nt; ++k)
+        if (!taken[k] && f.tracks[k].first == *last && std::isfinite(cost[a][k])) {
+          assign[a] = static_cast<int>(k);
+          taken[k] = 1;
+        }
+    }
+    {
+      std::vector<std::size_t> rows;
+      for (std::size_t a = 0; a < active.size(); ++a)
+        if (assign[a] < 0) rows.push_back(a);
+      std::vector<std::vector<double>> rest(rows.size(), std::vector<double>(nt));
+      for (std::size_t r = 0; r < rows.size(); ++r)
+        for (std::size_t k = 0; k < nt; ++k)
+          rest[r][k] = taken[k] ? std::numeric_limits<double>::infinity() : cost[rows[r]][k];
+      const double unassigned = 1.0 + opt.track_gate_deg * static_cast<double>(active.size() + 1);
+      const std::vector<int> got = detail::best_assignment(rest, nt, unassigned);
+      for (std::size_t r = 0; r < rows.size(); ++r) assign[rows[r]] = got[r];
+    }
+    for (std::size_t a = 0; a < active.size(); ++a) {
+      const std::size_t s = active[a];
+      track_source_score& sc = out.sources[s];
+      const bool settling = any_in(td.sources[s].changes, f.t - w.peak_s / 2, f.t + w.peak_s / 2) ||
+                            any_in_open(td.sources[s].changes, f.t - opt.track_settle_s, f.t);
+      if (!settling) ++sc.active_frames;
+      if (assign[a] < 0) continue;
+      const long long id = f.tracks[static_cast<std::size_t>(assign[a])].first;
+      assigned_ids.insert(id);
+      if (std::find(sc.track_ids.begin(), sc.track_ids.end(), id) == sc.track_ids.end()) sc.track_ids.push_back(id);
+      if (last_id[s] && *last_id[s] != id) ++sc.id_switches;
+      last_id[s] = id;
+      if (settling) continue;
+      ++sc.tracked_frames;
+      errors[s].push_back(dist[a][static_cast<std::size_t>(assign[a])]);
+    }
+  }
+  for (std::size_t s = 0; s < num_sources; ++s) {
+    track_source_score& sc = out.sources[s];
+    if (sc.active_frames > 0)
+      sc.detection_rate = static_cast<double>(sc.tracked_frames) / static_cast<double>(sc.active_frames);
+    std::sort(errors[s].begin(), errors[s].end());
+    sc.median_deg = quantile_sorted(errors[s], 0.5);
+    sc.p90_deg = quantile_sorted(errors[s], 0.9);
+  }
+  out.distinct_tracks = all_ids.size();
+  for (long long id : all_ids)
+    if (assigned_ids.count(id) == 0) ++out.unassigned_tracks;
+  for (long long id : silent_ids)
+    if (assigned_ids.count(id) == 0) ++out.false_tracks;
+  // The hop: from the end line, else the median spacing of the frames.
+  double hop = run.hop_s.value_or(0.0);
+  if (hop <= 0 && run.frames.size() > 1) {
+    std::vector<double> d;
+    for (std::size_t i = 1; i < run.frames.size(); ++i) d.push_back(run.frames[i].t - run.frames[i - 1].t);
+    hop = median(d);
+  }
+  out.silent_minutes = static_cast<double>(silent_frames) * std::max(hop, 0.0) / 60.0;
+  if (out.silent_minutes > 0) out.false_tracks_per_minute = static_cast<double>(out.false_tracks) / out.silent_minutes;
+  if (out.ospa_frames > 0) out.ospa_deg = ospa_sum / static_cast<double>(out.ospa_frames);
+  return out;
+}
+
 }  // namespace
 
 report evaluate(const nlohmann::json& truth, std::istream& estimates_jsonl, const options& opt) {
@@ -524,6 +658,7 @@ report evaluate(const nlohmann::json& truth, std::istream& estimates_jsonl, cons
     r.false_activity = static_cast<double>(false_active) / static_cast<double>(r.truth_silent_frames);
   r.peak = summarize(peak, opt.radii_m);
   r.estimate = summarize(estimate, opt.radii_m);
+  r.tracks = score_tracks(td, run, opt, w, m);
   return r;
 }
 

@@ -64,6 +64,57 @@ std::string rate_line(const char* name, double rate, std::size_t total, const ch
          what + " frames)\n";
 }
 
+json tracks_json(const track_report& t) {
+  json sources = json::array();
+  for (const auto& s : t.sources) {
+    const bool any = s.tracked_frames > 0;
+    sources.push_back(json{{"id", s.id},
+                           {"active_frames", s.active_frames},
+                           {"tracked_frames", s.tracked_frames},
+                           {"detection_rate", number_or_null(s.detection_rate, s.active_frames > 0)},
+                           {"median_deg", number_or_null(s.median_deg, any)},
+                           {"p90_deg", number_or_null(s.p90_deg, any)},
+                           {"id_switches", s.id_switches},
+                           {"track_ids", s.track_ids}});
+  }
+  return json{{"sources", std::move(sources)},
+              {"frames_with_tracks", t.frames_with_tracks},
+              {"distinct_tracks", t.distinct_tracks},
+              {"unassigned_tracks", t.unassigned_tracks},
+              {"false_tracks", t.false_tracks},
+              {"silent_minutes", number_or_null(t.silent_minutes)},
+              {"false_tracks_per_minute", number_or_null(t.false_tracks_per_minute, t.silent_minutes > 0)},
+              {"ospa_deg", number_or_null(t.ospa_deg, t.ospa_frames > 0)},
+              {"ospa_frames", t.ospa_frames},
+              {"ospa_cutoff_deg", number_or_null(t.ospa_cutoff_deg)},
+              {"ospa_order", number_or_null(t.ospa_order)}};
+}
+
+std::string tracks_table(const track_report& t) {
+  std::string s = "tracks: " + std::to_string(t.distinct_tracks) + " ids, " + std::to_string(t.unassigned_tracks) +
+                  " never assigned to a source; " + std::to_string(t.frames_with_tracks) + " frames with tracks\n";
+  s += pad_right("source", 10) + pad_left("active", 8) + pad_left("tracked %", 11) + pad_left("median deg", 12) +
+       pad_left("p90 deg", 10) + pad_left("id switches", 13) + "  track ids\n";
+  for (const auto& src : t.sources) {
+    const bool any = src.tracked_frames > 0;
+    std::string ids;
+    for (long long id : src.track_ids) ids += (ids.empty() ? "" : ",") + std::to_string(id);
+    s += pad_right(std::to_string(src.id), 10) + pad_left(std::to_string(src.active_frames), 8);
+    s += pad_left(cell(src.active_frames > 0 ? std::optional<double>(100.0 * src.detection_rate) : std::nullopt,
+                       "%.1f"), 11);
+    s += pad_left(cell(any ? std::optional<double>(src.median_deg) : std::nullopt, "%.2f"), 12);
+    s += pad_left(cell(any ? std::optional<double>(src.p90_deg) : std::nullopt, "%.2f"), 10);
+    s += pad_left(std::to_string(src.id_switches), 13) + "  " + (ids.empty() ? "-" : ids) + "\n";
+  }
+  s += "false tracks: " + std::to_string(t.false_tracks) + " in " + fmt("%.2f", t.silent_minutes) +
+       " min of truth silence";
+  s += t.silent_minutes > 0 ? " (" + fmt("%.2f", t.false_tracks_per_minute) + " per min)\n" : "\n";
+  s += "OSPA (cutoff " + fmt("%g", t.ospa_cutoff_deg) + " deg, order " + fmt("%g", t.ospa_order) + "): " +
+       (t.ospa_frames > 0 ? fmt("%.2f", t.ospa_deg) + " deg mean over " + std::to_string(t.ospa_frames) + " frames\n"
+                          : std::string("-\n"));
+  return s;
+}
+
 const char* mode_text(const std::string& mode) {
   if (mode == "azimuth") return "|azimuth difference| (azimuth only), degrees";
   if (mode == "axis") return "|difference of angles to the line axis|, degrees";
@@ -82,7 +133,8 @@ nlohmann::json report::to_json() const {
               {"peak_settle_s", number_or_null(peak_settle_s)},
               {"estimate_settle_s", number_or_null(estimate_settle_s)},
               {"peak", summary_json(peak)},
-              {"estimate", summary_json(estimate)}};
+              {"estimate", summary_json(estimate)},
+              {"tracks", tracks_json(tracks)}};
 }
 
 std::string report::to_table() const {
@@ -98,6 +150,7 @@ std::string report::to_table() const {
   s += "frames: " + std::to_string(frames) + "; not scored near a change of position: " +
        std::to_string(peak.settle_skipped) + " peak (window " + fmt("%.3f", peak_settle_s) + " s), " +
        std::to_string(estimate.settle_skipped) + " estimate (settle " + fmt("%.3f", estimate_settle_s) + " s)\n";
+  s += tracks_table(tracks);
   return s;
 }
 

@@ -77,7 +77,18 @@ nlohmann::json frame_json(const frame_result& r, const sector_mapper* maps) {
   refined["energy"] = round_to(r.refined_energy, 1e-5);
   j["refined"] = std::move(refined);
   j["estimate"] = r.has_estimate ? point_json(r.estimate) : nlohmann::json(nullptr);
-  j["tracks"] = nlohmann::json::array();
+  nlohmann::json tracks = nlohmann::json::array();
+  for (int i = 0; i < r.tracks.count; ++i) {
+    const track& t = r.tracks.items[static_cast<std::size_t>(i)];
+    nlohmann::json jt = point_json(t.position);
+    jt["id"] = t.id;
+    jt["vx"] = round_to(t.velocity_m_s.x, 1e-3);
+    jt["vy"] = round_to(t.velocity_m_s.y, 1e-3);
+    jt["vz"] = round_to(t.velocity_m_s.z, 1e-3);
+    jt["activity"] = round_to(t.activity, 1e-3);
+    tracks.push_back(std::move(jt));
+  }
+  j["tracks"] = std::move(tracks);
   if (r.padded) j["padded"] = true;
   if (r.gap) j["gap"] = true;
   if (maps) {

@@ -15,6 +15,8 @@ const char* stage_name(stage s) noexcept {
     case stage::activity: return "activity";
     case stage::average: return "average";
     case stage::sector_maps: return "sector_maps";
+    case stage::potential: return "potential";
+    case stage::track: return "track";
     case stage::count: break;
   }
   return "?";
@@ -23,7 +25,7 @@ const char* stage_name(stage s) noexcept {
 pipeline::pipeline(const settings& s)
     : settings_(s), grid_(s.radii_m, s.recursion_depth),
       tdoa_(grid_, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz), stft_(s.num_channels, s.frame_samples),
-      band_(s), refiner_(s, grid_), activity_(s), average_(s, grid_), sectors_(s, grid_), spectra_(s.num_channels, s.frame_samples / 2 + 1),
+      band_(s), refiner_(s, grid_), activity_(s), average_(s, grid_), sectors_(s, grid_), potential_(s, grid_), tracker_(s), spectra_(s.num_channels, s.frame_samples / 2 + 1),
       map_(grid_.num_points()) {
   if (s.domain == beam_domain::time)
     srp_ = std::make_unique<srp_time>(s, grid_);
@@ -56,6 +58,16 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   lap(stage::average);
   sectors_.process(map_, out.activity.probability);
   lap(stage::sector_maps);
+  if (settings_.tracker.enabled) {
+    // After every use of this frame's correlations: the search for further sources suppresses them.
+    potential_.process(*srp_, map_, rp, out.activity, out.potential);
+    lap(stage::potential);
+    tracker_.process(out.potential, out.tracks);
+    lap(stage::track);
+  } else {
+    out.potential.count = 0;
+    out.tracks.count = 0;
+  }
 
   out.frame = in.index;
   out.t_s = (static_cast<double>(in.first_sample) + 0.5 * settings_.frame_samples) / settings_.sample_rate_hz;

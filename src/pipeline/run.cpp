@@ -63,6 +63,7 @@ run_summary run_file(const settings& s, const std::string& input, line_writer& o
     stage_ms[stage_name(static_cast<stage>(i))] =
         sum.frames > 0 ? round_to(1e3 * pipe.stage_seconds()[i] / static_cast<double>(sum.frames), 1e-4) : 0.0;
   stats["stage_ms_per_frame"] = std::move(stage_ms);
+  if (opt.on_stats) opt.on_stats(stats);
   out.write(stats);
   sum.stats = stats;
   out.write({{"type", "end"},

@@ -13,63 +13,21 @@
 
 #include "earshot/core/error.hpp"
 #include "earshot/sim/scene.hpp"
+#include "sim_detail.hpp"
 
 namespace earshot::sim {
 
 namespace {
 
-constexpr int half_taps = 24;
-constexpr int num_taps = 2 * half_taps;
-constexpr int num_phases = 1024;     // table resolution; coefficients are linearly interpolated between phases
-constexpr double kaiser_beta = 8.0;  // about 80 dB stop band; flat to well above 0.4 fs with 48 taps
+using detail::half_taps;
+using detail::num_phases;
+using detail::num_taps;
+using detail::table;
+
 constexpr double hop_crossfade_s = 0.005;
 constexpr double edge_fade_s = 0.005;
 constexpr double min_distance_m = 0.01;
 constexpr double truth_step_s = 0.01;
-
-double bessel_i0(double x) {
-  double sum = 1.0, term = 1.0;
-  const double q = x * x / 4.0;
-  for (int k = 1; k < 200; ++k) {
-    term *= q / (static_cast<double>(k) * k);
-    sum += term;
-    if (term < sum * 1e-17) break;
-  }
-  return sum;
-}
-
-/// Rows of the fractional-delay filter: row p holds h(p / num_phases + half_taps - 1 - m) for tap m, where h is
-/// the Kaiser-windowed sinc over [-half_taps, half_taps]; each row sums to 1 (exact DC gain).
-class sinc_table {
- public:
-  sinc_table() : rows_(static_cast<std::size_t>(num_phases + 1) * num_taps) {
-    const double i0_beta = bessel_i0(kaiser_beta);
-    for (int p = 0; p <= num_phases; ++p) {
-      const double f = static_cast<double>(p) / num_phases;
-      double sum = 0.0;
-      std::array<double, num_taps> h{};
-      for (int m = 0; m < num_taps; ++m) {
-        const double u = f + half_taps - 1 - m;
-        const double sinc = u == 0.0 ? 1.0 : std::sin(std::numbers::pi * u) / (std::numbers::pi * u);
-        const double z = u / half_taps;
-        const double w = std::abs(z) >= 1.0 ? 0.0 : bessel_i0(kaiser_beta * std::sqrt(1.0 - z * z)) / i0_beta;
-        h[static_cast<std::size_t>(m)] = sinc * w;
-        sum += sinc * w;
-      }
-      for (int m = 0; m < num_taps; ++m)
-        rows_[static_cast<std::size_t>(p * num_taps + m)] = static_cast<float>(h[static_cast<std::size_t>(m)] / sum);
-    }
-  }
-  const float* row(int p) const { return rows_.data() + static_cast<std::size_t>(p) * num_taps; }
-
- private:
-  std::vector<float> rows_;
-};
-
-const sinc_table& table() {
-  static const sinc_table t;
-  return t;
-}
 
 /// Dot product of 48 taps; x may be unaligned.
 float dot_taps(const float* x, const float* c) {
@@ -250,6 +208,9 @@ emission make_emission(const scene& sc, const source_spec& src, int id, std::siz
     case signal_kind::speech:
       sig = speech_like(len, fs, seed);
       break;
+    case signal_kind::fan:
+      sig = fan_noise(len, fs, seed);
+      break;
     case signal_kind::file: {
       try {
         sig = read_first_channel(src.file, fs);
@@ -334,24 +295,52 @@ rendering render(const scene& sc, const settings& s) {
                               "the source is at microphone " + std::to_string(m + 1) +
                                   "; expected a position at least 1 cm away from every microphone"});
   }
+  if (sc.room.enabled) {
+    const room_spec& room = sc.room;
+    auto inside = [&](vec3 p) {
+      return p.x > 0.0 && p.y > 0.0 && p.z > 0.0 && p.x < room.size_m.x && p.y < room.size_m.y && p.z < room.size_m.z;
+    };
+    for (std::size_t m = 0; m < mics.size(); ++m)
+      if (!inside(room_point(room, mics[m])))
+        problems.push_back({sc.source_file, 0, 0, "scene.room", "",
+                            "microphone " + std::to_string(m + 1) +
+                                " is outside the room; expected array_x/y/z and the array inside size_x/y/z"});
+    for (std::size_t i = 0; i < sc.sources.size(); ++i) {
+      const auto& src = sc.sources[i];
+      const int id = src.id > 0 ? src.id : static_cast<int>(i) + 1;
+      for (std::size_t k = 0; k < src.positions.size(); ++k)
+        if (!inside(room_point(room, src.positions[k].position_m)))
+          problems.push_back({sc.source_file, 0, 0, source_path(id) + ".position_" + std::to_string(k + 1), "",
+                              "outside the room (positions are in the array frame, placed by the array pose); "
+                              "expected a point inside the room"});
+    }
+  }
   if (!problems.empty()) throw input_error(std::move(problems));
 
   const auto num_frames = static_cast<std::size_t>(std::llround(sc.duration_s * fs));
   const std::size_t num_mics = mics.size();
   std::vector<std::vector<float>> clean(num_mics, std::vector<float>(num_frames, 0.0f));
   std::vector<char> active_mask(num_frames, 0);
+  std::vector<std::vector<float>> noise_sum;  // sources with role: noise, added after the SNR reference is taken
 
   nlohmann::json truth_sources = nlohmann::json::array();
+  nlohmann::json truth_noise = nlohmann::json::array();
   for (std::size_t i = 0; i < sc.sources.size(); ++i) {
     const auto& src = sc.sources[i];
     const int id = src.id > 0 ? src.id : static_cast<int>(i) + 1;
     emission em = make_emission(sc, src, id, num_frames, fs);
+    std::vector<char> own_mask(num_frames, 0);
     for (const auto& [a, b] : em.active) {
       const auto n0 = std::min(num_frames, static_cast<std::size_t>(std::max(0.0, a * fs)));
       const auto n1 = std::min(num_frames, static_cast<std::size_t>(std::ceil(b * fs)));
-      std::fill(active_mask.begin() + static_cast<std::ptrdiff_t>(n0),
-                active_mask.begin() + static_cast<std::ptrdiff_t>(n1), 1);
+      std::fill(own_mask.begin() + static_cast<std::ptrdiff_t>(n0), own_mask.begin() + static_cast<std::ptrdiff_t>(n1),
+                1);
+      if (!src.noise)
+        std::fill(active_mask.begin() + static_cast<std::ptrdiff_t>(n0),
+                  active_mask.begin() + static_cast<std::ptrdiff_t>(n1), 1);
     }
+    std::vector<std::vector<float>> own(num_mics, std::vector<float>(num_frames, 0.0f));
+    if (sc.room.enabled) detail::add_reflections(sc, src, em.samples, em.begin, em.end, mics, fs, c, own);
 
     // Range of output samples that can hear the source: its emission span widened by the largest delay (the
     // distance along a straight path segment is convex, so the waypoints bound it) and the filter length.
@@ -400,9 +389,28 @@ rendering render(const scene& sc, const settings& s) {
               x[static_cast<std::size_t>(j)] = padded[static_cast<std::size_t>(first + j)];
             value = moving ? k->apply_direct(x.data()) : k->apply_cached(x.data());
           }
-          clean[m][n] += static_cast<float>(weight / r * value);
+          own[m][n] += static_cast<float>(weight / r * value);
         }
       }
+    }
+
+    // Its level at the microphones over its active parts, then into the sum.
+    double own_power = 0.0;
+    std::size_t own_count = 0;
+    for (std::size_t n = 0; n < num_frames; ++n) {
+      if (!own_mask[n]) continue;
+      for (std::size_t m = 0; m < num_mics; ++m) own_power += static_cast<double>(own[m][n]) * own[m][n];
+      ++own_count;
+    }
+    const double mic_level_db =
+        own_count > 0 && own_power > 0.0 ? 10.0 * std::log10(own_power / static_cast<double>(own_count * num_mics))
+                                         : -300.0;
+    if (src.noise && noise_sum.empty()) noise_sum.assign(num_mics, std::vector<float>(num_frames, 0.0f));
+    auto& sum = src.noise ? noise_sum : clean;
+    for (std::size_t m = 0; m < num_mics; ++m) {
+      for (std::size_t n = 0; n < num_frames; ++n) sum[m][n] += own[m][n];
+      own[m].clear();
+      own[m].shrink_to_fit();
     }
 
     // Truth for this source.
@@ -426,7 +434,8 @@ rendering render(const scene& sc, const settings& s) {
     }
     nlohmann::json active = nlohmann::json::array();
     for (const auto& [a, b] : em.active) active.push_back({rounded(a), rounded(b)});
-    truth_sources.push_back({{"id", id},
+    (src.noise ? truth_noise : truth_sources).push_back({{"id", id},
+                             {"mic_level_db", rounded(mic_level_db)},
                              {"signal", to_string(src.signal)},
                              {"motion", to_string(src.motion)},
                              {"level_db", src.level_db},
@@ -448,6 +457,21 @@ rendering render(const scene& sc, const settings& s) {
   power = count > 0 && power > 0.0 ? power / static_cast<double>(count * num_mics) : 1.0;
   const bool noisy = std::isfinite(sc.snr_db);
   const double sigma = noisy ? std::sqrt(power * std::pow(10.0, -sc.snr_db / 10.0)) : 0.0;
+  for (std::size_t m = 0; m < noise_sum.size(); ++m)
+    for (std::size_t n = 0; n < num_frames; ++n) clean[m][n] += noise_sum[m][n];
+  noise_sum.clear();
+  double diffuse_rms = 0.0;
+  if (std::isfinite(sc.diffuse.snr_db)) {
+    auto field = detail::diffuse_noise(sc, mics, fs, c, num_frames);
+    double p = 0.0;
+    for (const auto& ch : field)
+      for (float v : ch) p += static_cast<double>(v) * v;
+    p /= static_cast<double>(num_frames * num_mics);
+    diffuse_rms = std::sqrt(power * std::pow(10.0, -sc.diffuse.snr_db / 10.0));
+    const double g = p > 0.0 ? diffuse_rms / std::sqrt(p) : 0.0;
+    for (std::size_t m = 0; m < num_mics; ++m)
+      for (std::size_t n = 0; n < num_frames; ++n) clean[m][n] += static_cast<float>(g * field[m][n]);
+  }
 
   rendering out;
   out.num_channels = static_cast<int>(num_mics);
@@ -477,6 +501,21 @@ rendering render(const scene& sc, const settings& s) {
   truth["noise_rms"] = sigma;
   truth["mics"] = std::move(mic_list);
   truth["sources"] = std::move(truth_sources);
+  truth["noise_sources"] = std::move(truth_noise);
+  truth["diffuse_snr_db"] =
+      std::isfinite(sc.diffuse.snr_db) ? nlohmann::json(sc.diffuse.snr_db) : nlohmann::json(nullptr);
+  truth["diffuse_rms"] = diffuse_rms;
+  if (sc.room.enabled) {
+    const room_spec room = resolve_room(sc.room);
+    truth["room"] = {{"size", {room.size_m.x, room.size_m.y, room.size_m.z}},
+                     {"absorption", rounded(room.absorption)},
+                     {"rt60", rounded(room.decay_rt60_s)},
+                     {"max_order", room.max_order},
+                     {"array", {room.array_position_m.x, room.array_position_m.y, room.array_position_m.z}},
+                     {"array_yaw_deg", room.array_yaw_deg}};
+  } else {
+    truth["room"] = nullptr;
+  }
   out.truth = std::move(truth);
   return out;
 }

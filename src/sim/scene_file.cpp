@@ -72,12 +72,23 @@ class reader {
   struct entries {
     std::map<std::string, const config::node*> keys;
     std::map<std::string, std::map<int, const config::node*>> blocks;
+    std::map<std::string, const config::node*> plain;  ///< blocks without an index (room{}, diffuse{})
   };
   entries check_block(const config::node& block, const std::string& path, const std::vector<std::string>& keys,
-                      const std::vector<std::string>& block_prefixes) {
+                      const std::vector<std::string>& block_prefixes,
+                      const std::vector<std::string>& plain_blocks = {}) {
     entries out;
     for (const auto& child : block.children) {
       const std::string child_path = path.empty() ? child.name : path + "." + child.name;
+      if (std::find(plain_blocks.begin(), plain_blocks.end(), child.name) != plain_blocks.end()) {
+        if (!child.is_block) {
+          problem(child, child_path, "expected a block '" + child.name + "{ ... }', got a value");
+          continue;
+        }
+        const auto [it, fresh] = out.plain.emplace(child.name, &child);
+        if (!fresh) problem(child, child_path, "given twice (first at line " + std::to_string(it->second->line) + ")");
+        continue;
+      }
       if (std::find(keys.begin(), keys.end(), child.name) != keys.end()) {
         if (child.is_block) {
           problem(child, child_path, "expected '" + child.name + ": value', got a block");
@@ -103,6 +114,7 @@ class reader {
       }
       if (matched) continue;
       std::vector<std::string> candidates = keys;
+      candidates.insert(candidates.end(), plain_blocks.begin(), plain_blocks.end());
       for (const auto& prefix : block_prefixes) candidates.push_back(prefix + index_suffix(child.name));
       std::string message = child.is_block ? "unknown block" : "unknown key";
       if (const auto near = config::nearest(child.name, candidates)) {
@@ -225,7 +237,8 @@ parsed_position read_position(reader& rd, const config::node& block, const std::
 void read_source(reader& rd, const config::node& block, const std::string& path, int id, const std::string& base_dir,
                  double duration_s, scene& sc) {
   const auto e = rd.check_block(
-      block, path, {"signal", "tone_hz", "file", "level_db", "motion", "hop_s", "start_s", "stop_s"}, {"position"});
+      block, path, {"signal", "tone_hz", "file", "level_db", "motion", "hop_s", "start_s", "stop_s", "role"},
+      {"position"});
   source_spec src;
   src.id = id;
   auto sub = [&](const std::string& name) { return path + "." + name; };
@@ -235,9 +248,12 @@ void read_source(reader& rd, const config::node& block, const std::string& path,
                                                 {"pink", signal_kind::pink},
                                                 {"tone", signal_kind::tone},
                                                 {"speech", signal_kind::speech},
-                                                {"file", signal_kind::file}}))
+                                                {"file", signal_kind::file},
+                                                {"fan", signal_kind::fan}}))
       src.signal = *v;
   }
+  if (const auto* n = key(e, "role"))
+    if (const auto v = enum_value<bool>(rd, *n, sub("role"), {{"talker", false}, {"noise", true}})) src.noise = *v;
   if (const auto* n = key(e, "tone_hz"))
     if (const auto v = rd.number(*n, sub("tone_hz"), "a frequency in Hz, > 0", [](double x) { return x > 0.0; }))
       src.tone_hz = *v;
@@ -338,6 +354,69 @@ void read_source(reader& rd, const config::node& block, const std::string& path,
   sc.sources.push_back(std::move(src));
 }
 
+void read_room(reader& rd, const config::node& block, room_spec& room) {
+  const std::string path = "scene.room";
+  const auto e = rd.check_block(block, path,
+                                {"size_x", "size_y", "size_z", "rt60", "rt60_formula", "absorption", "max_order",
+                                 "tail_db", "highpass_hz", "array_x", "array_y", "array_z", "array_yaw_deg", "motion_block_s"},
+                                {});
+  room.enabled = true;
+  auto get = [&](const char* name, double& out, const std::string& expected, auto ok) {
+    if (const auto* n = key(e, name))
+      if (const auto v = rd.number(*n, path + "." + name, expected, ok)) out = *v;
+  };
+  auto positive = [](double x) { return x > 0.0; };
+  auto any = [](double) { return true; };
+  get("size_x", room.size_m.x, "a length in m, > 0", positive);
+  get("size_y", room.size_m.y, "a length in m, > 0", positive);
+  get("size_z", room.size_m.z, "a length in m, > 0", positive);
+  get("rt60", room.rt60_s, "a reverberation time in s, in (0, 10]", [](double x) { return x > 0.0 && x <= 10.0; });
+  if (const auto* n = key(e, "rt60_formula"))
+    if (const auto v = enum_value<room_spec::formula>(rd, *n, path + ".rt60_formula",
+                                                      {{"image", room_spec::formula::image},
+                                                       {"eyring", room_spec::formula::eyring},
+                                                       {"sabine", room_spec::formula::sabine}}))
+      room.rt60_formula = *v;
+  get("absorption", room.absorption, "an energy absorption coefficient in (0, 1]",
+      [](double x) { return x > 0.0 && x <= 1.0; });
+  if (key(e, "absorption") && key(e, "rt60"))
+    rd.problem(*key(e, "absorption"), path + ".absorption", "give either rt60 or absorption, not both");
+  double order = -1.0;
+  get("max_order", order, "a whole number >= 0, or -1 for no cap",
+      [](double x) { return x >= -1.0 && x == std::floor(x) && x <= 1000.0; });
+  room.max_order = static_cast<int>(order);
+  get("highpass_hz", room.highpass_hz, "a frequency in Hz in [0, 1000] (0: off)",
+      [](double x) { return x >= 0.0 && x <= 1000.0; });
+  get("tail_db", room.tail_db, "a level in dB in [10, 120]", [](double x) { return x >= 10.0 && x <= 120.0; });
+  room.array_position_m = {room.size_m.x * 0.4, room.size_m.y * 0.4, std::min(1.2, room.size_m.z / 2.0)};
+  get("array_x", room.array_position_m.x, "a coordinate in m (room, from the corner)", any);
+  get("array_y", room.array_position_m.y, "a coordinate in m (room, from the corner)", any);
+  get("array_z", room.array_position_m.z, "a coordinate in m (room, from the floor)", any);
+  get("array_yaw_deg", room.array_yaw_deg, "an angle in degrees", any);
+  get("motion_block_s", room.motion_block_s, "a time in s in [0.005, 1]", [](double x) { return x >= 0.005 && x <= 1.0; });
+}
+
+void read_diffuse(reader& rd, const config::node& block, diffuse_spec& d) {
+  const std::string path = "scene.diffuse";
+  const auto e = rd.check_block(block, path, {"snr_db", "signal", "directions"}, {});
+  d.snr_db = 20.0;
+  if (const auto* n = key(e, "snr_db")) {
+    if (n->value == "inf" || n->value == "off" || n->value == "none")
+      d.snr_db = std::numeric_limits<double>::infinity();
+    else if (const auto v = rd.number(*n, path + ".snr_db", "an SNR in dB, or off"))
+      d.snr_db = *v;
+  }
+  if (const auto* n = key(e, "signal"))
+    if (const auto v = enum_value<signal_kind>(
+            rd, *n, path + ".signal",
+            {{"white", signal_kind::white}, {"pink", signal_kind::pink}, {"fan", signal_kind::fan}}))
+      d.signal = *v;
+  if (const auto* n = key(e, "directions"))
+    if (const auto v = rd.number(*n, path + ".directions", "a whole number in [1, 4096]",
+                                 [](double x) { return x >= 1.0 && x <= 4096.0 && x == std::floor(x); }))
+      d.num_directions = static_cast<int>(*v);
+}
+
 }  // namespace
 
 const char* to_string(signal_kind k) noexcept {
@@ -352,6 +431,8 @@ const char* to_string(signal_kind k) noexcept {
       return "speech";
     case signal_kind::file:
       return "file";
+    case signal_kind::fan:
+      return "fan";
   }
   return "?";
 }
@@ -394,7 +475,9 @@ scene scene_from_tree(const config::node& root, const std::string& file_name) {
     r.add({file_name, 0, 0, "scene", "", "missing; a scene file holds one block scene{ ... }"});
     throw input_error(r.problems());
   }
-  const auto e = r.check_block(*scene_block, "scene", {"duration", "seed", "snr_db"}, {"source"});
+  const auto e = r.check_block(*scene_block, "scene", {"duration", "seed", "snr_db"}, {"source"}, {"room", "diffuse"});
+  if (const auto it = e.plain.find("room"); it != e.plain.end()) read_room(r, *it->second, sc.room);
+  if (const auto it = e.plain.find("diffuse"); it != e.plain.end()) read_diffuse(r, *it->second, sc.diffuse);
   if (const auto* n = key(e, "duration"))
     if (const auto v = r.number(*n, "scene.duration", "a duration in s, > 0 and <= 3600",
                                 [](double x) { return x > 0.0 && x <= max_duration_s; }))

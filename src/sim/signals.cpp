@@ -188,6 +188,42 @@ std::vector<float> pink_noise(std::size_t num_samples, double sample_rate_hz, st
   return x;
 }
 
+std::vector<float> fan_noise(std::size_t num_samples, double sample_rate_hz, std::uint64_t seed) {
+  // Broadband part: pink noise through a second-order Butterworth low-pass (bilinear transform, 2 kHz), the
+  // rushing of the air; tonal part: the blade-pass frequency (100 Hz) and harmonics, random phases.
+  std::vector<float> x = pink_noise(num_samples, sample_rate_hz, derive_seed(seed, 1));
+  const double fc = std::min(2000.0, 0.4 * sample_rate_hz);
+  const double k = std::tan(std::numbers::pi * fc / sample_rate_hz);
+  const double norm_ = 1.0 / (1.0 + std::numbers::sqrt2 * k + k * k);
+  const double b0 = k * k * norm_, b1 = 2.0 * b0, b2 = b0;
+  const double a1 = 2.0 * (k * k - 1.0) * norm_, a2 = (1.0 - std::numbers::sqrt2 * k + k * k) * norm_;
+  double x1 = 0, x2 = 0, y1 = 0, y2 = 0;
+  for (float& v : x) {
+    const double y = b0 * v + b1 * x1 + b2 * x2 - a1 * y1 - a2 * y2;
+    x2 = x1;
+    x1 = v;
+    y2 = y1;
+    y1 = y;
+    v = static_cast<float>(y);
+  }
+  normalize_rms(x);
+  rng r(derive_seed(seed, 2));
+  const double tonal_rms = std::pow(10.0, -6.0 / 20.0);
+  double sum_sq = 0.0;
+  for (int h = 1; h <= 6; ++h) sum_sq += 1.0 / (h * h);
+  const double a0 = tonal_rms * std::numbers::sqrt2 / std::sqrt(sum_sq);
+  for (int h = 1; h <= 6; ++h) {
+    const double f = 100.0 * h;
+    if (f >= sample_rate_hz / 2.0) break;
+    const double phase = 2.0 * std::numbers::pi * r.uniform();
+    const double w = 2.0 * std::numbers::pi * f / sample_rate_hz;
+    for (std::size_t n = 0; n < num_samples; ++n)
+      x[n] += static_cast<float>(a0 / h * std::sin(w * static_cast<double>(n) + phase));
+  }
+  normalize_rms(x);
+  return x;
+}
+
 std::vector<float> speech_like(std::size_t num_samples, double sample_rate_hz, std::uint64_t seed) {
   const double fs = sample_rate_hz;
   rng r(seed);

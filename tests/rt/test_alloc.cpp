@@ -115,8 +115,8 @@ void check_capture_path(bool filtered) {
     }
     {
       allocation_guard g;  // warm-up: the first 10 periods are not counted
-      path.process(in_ptrs.data(), out_ptrs.data(), period, k);
-      if (k % 5 == 0) path.ring().pop(pop_ptrs.data(), 4096);  // a slow consumer: the ring fills and drops
+      path.process(in_ptrs.data(), out_ptrs.data(), period, static_cast<std::int64_t>(k) * 600, k);  // lost: 88 per period
+      if (k % 5 == 0) path.ring().pop(pop_ptrs.data(), 1024);  // a slow consumer: the ring fills and drops
       if (k >= 10) allocated += g.count();
     }
     for (std::size_t c = 0; c < ch; ++c)
@@ -126,6 +126,7 @@ void check_capture_path(bool filtered) {
   EXPECT_EQ(mismatched, 0) << (filtered ? "filtered" : "raw") << " pass-through differs from the reference";
   EXPECT_GT(path.ring().dropped_frames(), 0u);  // the drop path ran too
   EXPECT_EQ(path.ring().captured_frames(), 400u * period);
+  EXPECT_EQ(path.lost_frames(), 399u * (600 - period));
 }
 }  // namespace
 

@@ -32,7 +32,7 @@ void produce(spsc_ring& ring, int channels, std::size_t block, int blocks, std::
         data[static_cast<std::size_t>(c)][i] = value_at(c, pos + static_cast<std::int64_t>(i));
       ptrs[static_cast<std::size_t>(c)] = data[static_cast<std::size_t>(c)].data();
     }
-    if (ring.push(ptrs.data(), block, b)) stored += static_cast<std::int64_t>(block);
+    if (ring.push(ptrs.data(), block, pos, b)) stored += static_cast<std::int64_t>(block);
     pos += static_cast<std::int64_t>(block);
     if (pause.count() > 0) std::this_thread::sleep_for(pause);
   }
@@ -53,8 +53,8 @@ TEST(rt, ring_drops_whole_blocks_when_full_and_pop_stops_at_the_gap) {
   std::vector<float> a(6, 1.0f), b(6, 2.0f);
   const float* block_a[2] = {a.data(), a.data()};
   const float* block_b[2] = {b.data(), b.data()};
-  EXPECT_TRUE(ring.push(block_a, 6, 100));   // positions 0..5
-  EXPECT_FALSE(ring.push(block_b, 6, 200));  // 6..11 do not fit: dropped whole
+  EXPECT_TRUE(ring.push(block_a, 6, 0, 100));   // positions 0..5
+  EXPECT_FALSE(ring.push(block_b, 6, 6, 200));  // 6..11 do not fit: dropped whole
   EXPECT_EQ(ring.dropped_frames(), 6u);
   EXPECT_EQ(ring.captured_frames(), 12u);
   std::vector<float> out0(16), out1(16);
@@ -64,7 +64,7 @@ TEST(rt, ring_drops_whole_blocks_when_full_and_pop_stops_at_the_gap) {
   EXPECT_EQ(r.first.position, 0);
   EXPECT_EQ(r.last.position, 3);
   EXPECT_EQ(r.last.time_us, 100);
-  EXPECT_TRUE(ring.push(block_b, 6, 300));  // 12..17: fits now, wraps around the end of the storage
+  EXPECT_TRUE(ring.push(block_b, 6, 12, 300));  // 12..17: fits now, wraps around the end of the storage
   r = ring.pop(dst, 16);                    // 4, 5, then the jump to 12: stops before it
   EXPECT_EQ(r.frames, 2u);
   EXPECT_EQ(r.last.position, 5);
@@ -75,6 +75,16 @@ TEST(rt, ring_drops_whole_blocks_when_full_and_pop_stops_at_the_gap) {
   for (int i = 0; i < 6; ++i) EXPECT_EQ(out1[static_cast<std::size_t>(i)], 2.0f);
   EXPECT_EQ(ring.popped_frames() + ring.dropped_frames(), ring.captured_frames());
   EXPECT_EQ(ring.readable(), 0u);
+  // A jump the producer reports (samples lost before the ring): not a drop, but pop() still stops at it.
+  EXPECT_TRUE(ring.push(block_a, 2, 18, 400));
+  EXPECT_TRUE(ring.push(block_a, 2, 40, 500));
+  r = ring.pop(dst, 16);
+  EXPECT_EQ(r.frames, 2u);
+  EXPECT_EQ(r.last.position, 19);
+  r = ring.pop(dst, 16);
+  EXPECT_EQ(r.first.position, 40);
+  EXPECT_EQ(ring.dropped_frames(), 6u);
+  EXPECT_EQ(ring.captured_frames(), 22u);
 }
 
 // A producer at full speed and a consumer reading odd-sized pieces: every sample arrives once, in order, on the
@@ -90,7 +100,7 @@ TEST(rt, ring_keeps_order_and_counts_under_concurrency) {
     produce(ring, channels, block, blocks, stored);
     done.store(true, std::memory_order_release);
   });
-  std::vector<std::vector<float>> out(channels, std::vector<float>(1000));
+  std::vector<std::vector<float>> out(channels, std::vector<float>(1024));  // pieces are at most 1009
   std::vector<float*> dst(channels);
   for (int c = 0; c < channels; ++c) dst[static_cast<std::size_t>(c)] = out[static_cast<std::size_t>(c)].data();
   std::int64_t popped = 0, expected = 0, jumps = 0, bad = 0;

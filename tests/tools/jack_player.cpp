@@ -9,6 +9,7 @@
 // Prints one JSON object on stdout: start_frame, align_offset, played, recorded, compared, mismatched,
 // first_mismatch. Exit 0 when it ran (whatever matched), 1 on setup failures or the timeout.
 #include <jack/jack.h>
+#include <signal.h>
 #include <sndfile.h>
 #include <unistd.h>
 
@@ -77,6 +78,10 @@ int record_cb(jack_nframes_t n, void*) {
 
 void on_shutdown(void*) { g.shutdown.store(true); }
 
+// SIGINT/SIGTERM: stop early, but close the clients properly (a client that dies unclosed slows jackd's exit).
+std::atomic<bool> stop_requested{false};
+void on_signal(int) { stop_requested.store(true); }
+
 bool read_wav(const std::string& path, std::vector<std::vector<float>>& planar, int& channels) {
   SF_INFO info{};
   SNDFILE* f = sf_open(path.c_str(), SFM_READ, &info);
@@ -134,6 +139,8 @@ int main(int argc, char** argv) {
   } else {
     g.expect = g.play;
   }
+  signal(SIGINT, on_signal);
+  signal(SIGTERM, on_signal);
   const std::string suffix = std::to_string(getpid());
   g.player = open("player_" + suffix, server);
   if (g.player == nullptr) return fail("cannot connect to the JACK server " + server);
@@ -183,6 +190,10 @@ int main(int argc, char** argv) {
   bool timed_out = false;
   while (static_cast<std::int32_t>(g.last_frame.load(std::memory_order_acquire) - end) < 0) {
     if (g.shutdown.load()) return fail("the JACK server went away");
+    if (stop_requested.load()) {
+      timed_out = true;
+      break;
+    }
     if (std::chrono::steady_clock::now() > deadline) {
       timed_out = true;
       break;
@@ -195,7 +206,7 @@ int main(int argc, char** argv) {
   }
   jack_deactivate(g.player);
   jack_client_close(g.player);
-  if (timed_out) return fail("timed out");
+  if (timed_out) return fail(stop_requested.load() ? "stopped by a signal" : "timed out");
   std::int64_t recorded = 0, mismatched = 0, first_mismatch = -1;
   for (std::size_t c = 0; c < g.got.size(); ++c)
     for (std::int64_t i = 0; i < g.length; ++i) {

@@ -681,7 +681,7 @@ TEST(config, unknown_names_at_every_level) {
   const auto mic = problems_of(edit("micro_3{", "mikro_3{"));
   expect_problem(mic, 7, 3, "jack.mikro_3", "", "did you mean 'micro_3'?");
   EXPECT_EQ(mic.size(), 1u) << dump(mic);
-  const auto far = problems_of(base_text + "tracker{ particles: 100 }\n");
+  const auto far = problems_of(base_text + "xylophone{ keys: 100 }\n");
   ASSERT_EQ(far.size(), 1u);
   EXPECT_NE(far[0].message.find("known here: jack, refinement_count"), std::string::npos) << far[0].message;
   const auto inner = problems_of(base_text + "average{ m: 3 }\n");

@@ -22,12 +22,12 @@ struct tracker_settings {
   int particles = 500;                  ///< tracker.particles: per tracked source
   int seed = 1;                         ///< tracker.seed: the same seed repeats a run exactly
   int max_sources = 8;                  ///< tracker.max_sources: tracks held at once, tentative ones included
-  double suppress_samples = 2.0;        ///< tracker.suppress_samples: lags zeroed around a found source's TDOAs
+  double suppress_samples = 5.0;        ///< tracker.suppress_samples: lags zeroed around a found source's TDOAs
   double direction_sigma_deg = 3.0;     ///< tracker.direction_sigma_deg: observation model, direction
-  double inverse_distance_sigma = 0.5;  ///< tracker.inverse_distance_sigma: observation model, 1/distance (1/m)
+  double inverse_distance_sigma = 2.0;  ///< tracker.inverse_distance_sigma: observation model, 1/distance (1/m)
   double new_source_prior = 0.1;        ///< tracker.new_source_prior: a real observation is a new source
   int confirm_frames = 3;               ///< tracker.confirm_frames: observed frames before a track is reported
-  double remove_after_s = 0.5;          ///< tracker.remove_after_s: existence low this long: the track is removed
+  double remove_after_s = 0.4;          ///< tracker.remove_after_s: existence low this long: the track is removed
   double resample_threshold = 0.5;      ///< tracker.resample_threshold: resample below this share of particles
 };
 

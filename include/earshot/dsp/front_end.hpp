@@ -3,7 +3,8 @@
 // - stft: Hann window and FFT of every channel of one frame (num_channels x frame_samples -> num_channels x
 //   (frame_samples/2 + 1) bins). FFTW plan made once.
 // - band_filter: the band-pass stage: per-bin gains, 1 inside [band_low_hz, band_high_hz] with short raised-cosine
-//   edges, 0 outside. Gains are applied by the beamformer after its weighting (see core/blocks.hpp spectra).
+//   edges, 0 outside, then (filter.noise_reduction: on) the noise_reducer's gains. Gains are applied by the
+//   beamformer after its weighting (see core/blocks.hpp spectra).
 // Both process() calls are noexcept, allocation-free and real-time safe.
 #pragma once
 
@@ -12,6 +13,7 @@
 #include "earshot/config/settings.hpp"
 #include "earshot/core/blocks.hpp"
 #include "earshot/dsp/fft.hpp"
+#include "earshot/dsp/noise_reducer.hpp"
 
 namespace earshot {
 
@@ -36,14 +38,15 @@ class stft {
 class band_filter {
  public:
   explicit band_filter(const settings& s);
-  /// Writes the band gains into out.gains (multiplying what is there, so stages compose).
-  void process(spectra& inout) const noexcept;
+  /// Writes the band gains (and the noise reduction's) into out.gains (multiplying what is there).
+  void process(spectra& inout) noexcept;
   bin_range band() const noexcept { return band_; }
 
  private:
   bin_range band_;
   std::unique_ptr<float[]> gains_;
   int num_bins_;
+  std::unique_ptr<noise_reducer> noise_;  ///< when filter.noise_reduction is on
 };
 
 }  // namespace earshot

@@ -2,6 +2,9 @@
 // `earshot eval`: scores a run's JSON Lines against a simulator truth (docs/scene.md "Truth", docs/eval.md).
 // Direction error in degrees on active frames (median, p90, share within 10 degrees), distance error, detection
 // rate, false activity on silence, for `peak` and for `estimate`; and a per-position breakdown for `earshot demo`.
+// Tracks (the frame lines' `tracks`) against a truth with several sources: per source the detection rate (a track
+// within the gate, best one-to-one assignment per frame), the assigned track's direction error and id switches;
+// false tracks per minute of truth silence; mean OSPA (LOCATA's measures).
 // Inputs: truth JSON (positions in the array frame, core/geometry.hpp), frame lines with t = frame centre (s).
 // Throws earshot::input_error for malformed truth or lines. Not real-time code.
 #pragma once
@@ -38,6 +41,14 @@ struct options {
   /// A frame is truth-silent only when no source is active and t is at least this far (s) from every edge of
   /// every active interval.
   double silence_margin_s = 0.1;
+  /// Tracks: a track and a source are assigned only when the direction error is at most this (degrees).
+  double track_gate_deg = 30.0;
+  /// Tracks: after a change of a source's position (hop motion), its frames in [c - w/2, c + track_settle_s) are
+  /// not scored (w as for `peak`).
+  double track_settle_s = 0.5;
+  /// OSPA distance: cutoff c (degrees) and order p.
+  double ospa_cutoff_deg = 30.0;
+  double ospa_order = 1.0;
   /// Names used in error messages (file paths as given to the CLI).
   std::string truth_name = "truth";
   std::string estimates_name = "estimates";
@@ -51,6 +62,30 @@ struct error_summary {
   double right_sphere = -1;  ///< share in [0, 1]; -1 when radii were not given
 };
 
+/// Tracking scores of one truth source.
+struct track_source_score {
+  int id = 0;                        ///< truth source id
+  std::size_t active_frames = 0;     ///< frames where the source is active (outside settle windows)
+  std::size_t tracked_frames = 0;    ///< of those, frames where a track was assigned to it
+  double detection_rate = 0;         ///< tracked / active; 0 when there are no active frames
+  double median_deg = 0, p90_deg = 0;  ///< direction error of the assigned track; 0 when never tracked
+  std::size_t id_switches = 0;       ///< changes of the assigned track's id from one tracked frame to the next
+  std::vector<long long> track_ids;  ///< the ids assigned to it, in order of first assignment
+};
+
+struct track_report {
+  std::vector<track_source_score> sources;  ///< in the order of the truth
+  std::size_t frames_with_tracks = 0;  ///< frames with at least one track
+  std::size_t distinct_tracks = 0;     ///< distinct track ids in the run
+  std::size_t unassigned_tracks = 0;   ///< track ids never assigned to a source
+  std::size_t false_tracks = 0;        ///< track ids seen on truth-silent frames and never assigned to a source
+  double silent_minutes = 0;           ///< truth-silent frames times the hop, in minutes
+  double false_tracks_per_minute = 0;  ///< false_tracks / silent_minutes; 0 without silent frames
+  std::size_t ospa_frames = 0;         ///< frames in the OSPA mean (all frames)
+  double ospa_deg = 0;                 ///< mean over frames of OSPA(active truth sources, tracks)
+  double ospa_cutoff_deg = 30, ospa_order = 1;
+};
+
 struct report {
   std::size_t frames = 0;
   std::size_t truth_active_frames = 0;
@@ -62,6 +97,7 @@ struct report {
   std::string mode = "angle";  ///< direction error: "angle" (3-D), "azimuth" or "axis"
   double peak_settle_s = 0;     ///< effective windows used
   double estimate_settle_s = 0;
+  track_report tracks;         ///< the frame lines' `tracks` against the truth sources
   /// All fields, snake_case keys; statistics of an empty set (and rates with no frames) are null, never NaN.
   nlohmann::json to_json() const;
   /// A table for a person.

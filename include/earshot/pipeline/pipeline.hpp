@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 // The one explicit pipeline (DESIGN.md "Stages as value types, wired in one function"): for one analysis frame,
-// stft -> band filter -> SRP (frequency or time domain) -> peak -> activity -> two-step average -> sector maps.
+// stft -> band filter -> SRP (frequency or time domain) -> peak -> activity -> two-step average -> sector maps
+// -> potential sources -> tracker (track/potential.hpp, track/tracker.hpp; when tracker.enabled).
 // Deterministic; times each stage. process() is noexcept and allocation-free after construction (real-time
 // safe apart from the time-domain beamformer's cost).
 #pragma once
@@ -17,6 +18,8 @@
 #include "earshot/core/blocks.hpp"
 #include "earshot/dsp/front_end.hpp"
 #include "earshot/post/post.hpp"
+#include "earshot/track/potential.hpp"
+#include "earshot/track/tracker.hpp"
 
 namespace earshot {
 
@@ -34,9 +37,11 @@ struct frame_result {
   bool has_estimate = false;
   located_point estimate;
   bool padded = false, gap = false;
+  potential_set potential;  ///< this frame's potential sources (empty when the tracker is off)
+  track_set tracks;         ///< confirmed tracked sources, in order of id (empty when the tracker is off)
 };
 
-enum class stage { stft, filter, beamformer, peak, refine, activity, average, sector_maps, count };
+enum class stage { stft, filter, beamformer, peak, refine, activity, average, sector_maps, potential, track, count };
 const char* stage_name(stage s) noexcept;
 
 class pipeline {
@@ -68,6 +73,8 @@ class pipeline {
   activity_detector activity_;
   two_step_average average_;
   sector_mapper sectors_;
+  potential_finder potential_;
+  tracker tracker_;
   spectra spectra_;
   energy_map map_;
   std::array<double, static_cast<std::size_t>(stage::count)> stage_seconds_{};

@@ -24,6 +24,8 @@ struct run_options {
   const std::atomic<bool>* stop = nullptr;
   /// Called after each frame (e.g. the demo's terminal view).
   std::function<void(const frame_result&, const pipeline&)> on_frame;
+  /// Called with the stats line before it is written (e.g. the network server adds its drop counters).
+  std::function<void(nlohmann::json& stats)> on_stats;
 };
 
 struct run_summary {

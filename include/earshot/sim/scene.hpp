@@ -1,12 +1,14 @@
 // SPDX-License-Identifier: MIT
-// The built-in simulator (issue 2, item 8): renders a scene of point sources for a microphone array in free
-// field, with exact fractional delays (windowed sinc), 1/r attenuation and sensor noise at a given SNR, and the
-// truth (source positions over time in the array frame, intervals where each signal is active).
+// The built-in simulator (issue 2, item 8; rooms: issue 6): renders a scene of point sources for a microphone
+// array in free field or in a shoebox room (image-source method), with exact fractional delays (windowed sinc),
+// 1/r attenuation, diffuse background noise and sensor noise at given SNRs, and the truth (source positions over
+// time in the array frame, intervals where each signal is active).
 // Scenes use the brace syntax (docs/scene.md). Not real-time code.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <utility>
 #include <vector>
@@ -18,7 +20,7 @@
 
 namespace earshot::sim {
 
-enum class signal_kind { white, pink, tone, speech, file };
+enum class signal_kind { white, pink, tone, speech, file, fan };
 enum class motion_kind { fixed, hop, path };
 
 struct waypoint {
@@ -38,6 +40,43 @@ struct source_spec {
   std::vector<waypoint> positions;
   double start_s = 0.0;
   double stop_s = -1.0;  ///< < 0: until the end of the scene
+  bool noise = false;    ///< role: noise (a fan, ...): rendered like any source, listed in truth "noise_sources",
+                         ///< not "sources", and left out of the power that snr_db refers to
+};
+
+/// A shoebox room (image-source method, docs/scene.md "Rooms"). Room coordinates: one corner at the origin, walls
+/// at x = 0 and size_m.x etc. Source positions stay in the array frame; the array pose maps them into the room.
+struct room_spec {
+  bool enabled = false;
+  vec3 size_m{5.0, 4.0, 3.0};
+  double rt60_s = 0.5;         ///< target reverberation time; used when absorption < 0
+  /// How rt60 becomes an absorption: `image` (default) solves for the absorption whose image-method decay has
+  /// the target T30 (Schroeder curve, -5 to -35 dB); `eyring` and `sabine` use those formulas (the image method's
+  /// decay is then longer than the target: docs/scene.md "Rooms").
+  enum class formula { image, eyring, sabine } rt60_formula = formula::image;
+  double absorption = -1.0;    ///< energy absorption coefficient of every wall in (0, 1]; < 0: from rt60_s
+  int max_order = -1;          ///< highest reflection order; < 0: no cap (the tail cut-off below ends the response)
+  double tail_db = 60.0;       ///< images later than the time the decay takes to fall this far are left out
+  vec3 array_position_m{2.0, 1.5, 1.2};  ///< array centre in room coordinates
+  double array_yaw_deg = 0.0;  ///< rotation of the array's x axis from the room's x axis about z (counter-clockwise)
+  double motion_block_s = 0.05;  ///< path motion: reflections recomputed at this spacing, Hann crossfades
+  double highpass_hz = 80.0;     ///< the responses are high-passed (2nd-order Butterworth), as Allen & Berkley do:
+                                 ///< the images' positive amplitudes otherwise pile up a slowly decaying DC part
+  double decay_rt60_s = -1.0;    ///< derived by resolve_room: T30 of the image-method decay (tail length)
+};
+
+/// The room with `absorption` and `decay_rt60_s` filled in (from rt60_s and rt60_formula when absorption < 0).
+room_spec resolve_room(const room_spec& room);
+/// T30 (s) of the image method's decay for a room and absorption: the images' energies up to max_time_s for a
+/// receiver at the centre and a source 1.3 m away, in 1 ms bins, Schroeder-integrated, fitted from -5 to -35 dB.
+double image_method_t30(vec3 size_m, double absorption, double max_time_s);
+
+/// Spherically isotropic background noise: independent noise signals arriving as plane waves from directions
+/// spread evenly over the sphere (Fibonacci lattice).
+struct diffuse_spec {
+  double snr_db = std::numeric_limits<double>::infinity();  ///< power of the sources (as for snr_db) to the diffuse noise per mic; inf: none
+  signal_kind signal = signal_kind::pink;  ///< white | pink | fan
+  int num_directions = 64;
 };
 
 struct scene {
@@ -47,7 +86,19 @@ struct scene {
   double snr_db = 30.0;  ///< sensor noise: SNR of the sum of sources' power at the array to white noise per mic;
                          ///< +infinity: no sensor noise
   std::vector<source_spec> sources;
+  room_spec room;
+  diffuse_spec diffuse;
 };
+
+/// Energy absorption coefficient of the walls (given, or from the target RT60).
+double room_absorption(const room_spec& room);
+/// An array-frame point in room coordinates (array pose applied).
+vec3 room_point(const room_spec& room, vec3 array_frame);
+/// Impulse response from `source_room` to `mic_room` (room coordinates, m) at fs: every image (reflection order
+/// >= 1, and the direct path when include_direct) as a 48-tap windowed-sinc fractional delay of amplitude
+/// beta^order / distance (beta = sqrt(1 - absorption)). Sample j is time j / fs.
+std::vector<float> room_impulse_response(const room_spec& room, vec3 source_room, vec3 mic_room, double fs, double c,
+                                         bool include_direct);
 
 struct rendering {
   int num_channels = 0;
@@ -78,7 +129,7 @@ std::vector<float> speech_like(std::size_t num_samples, double sample_rate_hz, s
 void write_audio(const std::string& path, const std::vector<float>& interleaved, int num_channels,
                  double sample_rate_hz);
 
-/// Name of a signal kind as written in scene files ("white", "pink", "tone", "speech", "file").
+/// Name of a signal kind as written in scene files ("white", "pink", "tone", "speech", "file", "fan").
 const char* to_string(signal_kind k) noexcept;
 const char* to_string(motion_kind k) noexcept;
 
@@ -90,6 +141,10 @@ std::uint64_t derive_seed(std::uint64_t seed, std::uint64_t stream) noexcept;
 std::vector<float> white_noise(std::size_t num_samples, std::uint64_t seed);
 /// Pink (1/f) noise, Voss-McCartney, flat per octave from about 20 Hz to fs/2; exactly unit RMS.
 std::vector<float> pink_noise(std::size_t num_samples, double sample_rate_hz, std::uint64_t seed);
+
+/// Fan noise: pink noise through a low-pass (second order, 800 Hz) plus blade-pass harmonics (100 Hz and its
+/// first five multiples, 1/k amplitudes, together 6 dB below the broadband part), stationary; exactly unit RMS.
+std::vector<float> fan_noise(std::size_t num_samples, double sample_rate_hz, std::uint64_t seed);
 
 /// Intervals [begin_s, end_s] (seconds from sample 0) where `x` is on: 20 ms windows every 10 ms whose mean energy
 /// is above -40 dB relative to the 95th percentile of the window energies, gaps shorter than 100 ms merged.

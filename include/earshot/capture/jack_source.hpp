@@ -1,0 +1,139 @@
+// SPDX-License-Identifier: MIT
+// Live capture from the JACK audio server (paper section 3.1; DESIGN.md "Real time: threads only at the edges").
+// - capture_path: what JACK's process callback does, without JACK types (so tests can drive it): copy the N
+//   input buffers into a preallocated spsc_ring (stamped with their arrival time, microseconds) and copy them to
+//   the N output ports: bit-exact, the same period, or band-passed (dsp/iir_bandpass.hpp) when the config's
+//   jack_ports.passthrough is filtered. process() is noexcept, allocation-, lock- and syscall-free: real-time safe.
+// - jack_source: a JACK client (default name "earshot") with ports in_1..in_N and out_1..out_N (renamed by the
+//   config's jack_ports block), opened with JackNoStartServer. Checks the server's sample rate against the config
+//   (input_error, unless resampling is allowed), optionally connects existing ports to its inputs, and counts
+//   xruns. When the server goes away, server_gone() becomes true and the client is never closed afterwards.
+// - run_jack(): the processing thread (the caller's): cuts frames of frame_samples every hop_samples out of the
+//   ring on the grid of stream positions (JACK frame time; the period is not the hop), resamples when asked, runs
+//   the pipeline and writes frame lines, stats lines (at start, once per second and at the end: captured =
+//   processed + dropped + buffered samples, lost samples, xruns, latency p50/p99 in ms) and an end line. After
+//   dropped or lost samples it resumes at the next grid point and flags that frame as a gap. Not real-time code.
+// docs/jack.md describes the ports, the pass-through, the stats fields and the latency figure.
+// Only src/capture/jack_*.cpp include <jack/jack.h>; this header does not.
+#pragma once
+
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "earshot/capture/spsc_ring.hpp"
+#include "earshot/config/settings.hpp"
+#include "earshot/dsp/iir_bandpass.hpp"
+#include "earshot/io/json_lines.hpp"
+
+namespace earshot {
+
+/// The body of the process callback, independent of JACK.
+class capture_path {
+ public:
+  /// ring_frames is rounded up to a power of two. The pass-through filter (when s.passthrough_filtered) is
+  /// designed for rate_hz, the rate the samples arrive at.
+  capture_path(const settings& s, double rate_hz, std::size_t ring_frames);
+
+  /// in[c] and out[c] for c < num_channels, `frames` samples each (out[c] may be null: that port is skipped).
+  /// `position` is the stream position of in[c][0] (from JACK's frame time, so that cycles the server skipped in
+  /// an xrun show as a jump, counted as lost). Pushes the inputs into the ring stamped with time_us (dropped
+  /// whole if the ring is full), then writes the outputs. Real-time safe.
+  void process(const float* const* in, float* const* out, std::size_t frames, std::int64_t position,
+               std::int64_t time_us) noexcept;
+
+  void count_xrun() noexcept { xruns_.fetch_add(1, std::memory_order_relaxed); }
+  std::uint64_t xruns() const noexcept { return xruns_.load(std::memory_order_relaxed); }
+  std::uint64_t periods() const noexcept { return periods_.load(std::memory_order_relaxed); }
+  /// Samples per channel that never reached the callback (jumps in position: cycles the server skipped).
+  std::uint64_t lost_frames() const noexcept { return lost_.load(std::memory_order_relaxed); }
+  spsc_ring& ring() noexcept { return ring_; }
+  const spsc_ring& ring() const noexcept { return ring_; }
+  int num_channels() const noexcept { return ring_.num_channels(); }
+  bool filtered() const noexcept { return filter_ != nullptr; }
+
+ private:
+  spsc_ring ring_;
+  std::unique_ptr<iir_bandpass> filter_;
+  std::atomic<std::uint64_t> xruns_{0}, periods_{0}, lost_{0};
+  std::int64_t next_position_ = 0;  // callback thread only
+};
+
+struct jack_options {
+  std::string client_name = "earshot";
+  std::string server_name;  ///< empty: the default server
+  /// Ports to connect to earshot's inputs, in order: "a:b,c:d" (exact names), or one extended regular expression
+  /// matched against the server's output ports (jack_get_ports). Empty: connect nothing.
+  std::string connect;
+  bool resample = false;      ///< allow a server rate other than the config's (resampled in run_jack)
+  double ring_seconds = 1.0;  ///< ring capacity (rounded up to a power of two of samples: 65536 at 48 kHz)
+};
+
+struct jack_connection {
+  std::string from, to;
+};
+
+class jack_source {
+ public:
+  /// Opens the client, registers the ports, checks the rate, activates and connects. Throws runtime_failure when
+  /// no server runs or the client cannot be made, input_error for a rate mismatch (without resample) or a
+  /// --connect that names missing ports or matches none.
+  jack_source(const settings& s, const jack_options& o);
+  ~jack_source();
+  jack_source(const jack_source&) = delete;
+  jack_source& operator=(const jack_source&) = delete;
+
+  capture_path& path() noexcept;
+  double sample_rate_hz() const noexcept;  ///< the server's
+  std::uint32_t period_frames() const noexcept;
+  const std::string& client_name() const noexcept;  ///< as JACK named it (a taken name gets a suffix)
+  const std::vector<jack_connection>& connections() const noexcept;
+  /// The server shut down or was killed (jack_on_shutdown fired).
+  bool server_gone() const noexcept;
+  /// Whether the first period has arrived, and JACK's frame time (jack_last_frame_time) of its first sample, the
+  /// capture position 0: another client can line its own stream up with earshot's with it.
+  bool started() const noexcept;
+  std::uint32_t start_frame_time() const noexcept;
+  /// JACK's clock (jack_get_time), microseconds: the clock of the ring's stamps.
+  std::int64_t now_us() const noexcept;
+  /// Stops the callbacks (jack_deactivate), unless the server is gone. Idempotent.
+  void stop() noexcept;
+
+ private:
+  struct impl;
+  std::unique_ptr<impl> impl_;
+};
+
+/// The server's capture ports (output ports: physical and software), one name each. Throws runtime_failure when
+/// no server runs.
+std::vector<std::string> list_capture_ports(const std::string& server_name);
+
+struct jack_run_options {
+  bool sector_maps = false;
+  const std::atomic<bool>* stop = nullptr;  ///< set by SIGINT/SIGTERM: finish and return
+  double stats_interval_s = 1.0;
+  /// Test hook: sleep this long after each frame, so the ring overflows.
+  int test_slow_ms = 0;
+  /// Messages for the user (connections made, the client's name); the library does not print.
+  std::function<void(const std::string&)> on_notice;
+};
+
+struct jack_run_summary {
+  std::int64_t frames = 0;
+  bool server_shutdown = false;
+  bool interrupted = false;
+  nlohmann::json stats;  ///< the last stats line written
+};
+
+/// Runs live until *o.stop or the server goes away, writing every frame line, then a final stats line and an end
+/// line ("reason": "interrupted" or "server_shutdown"). Throws like jack_source's constructor before the first
+/// line, and runtime_failure when the output cannot be written.
+jack_run_summary run_jack(const settings& s, const jack_options& jo, line_writer& out, const jack_run_options& o);
+
+}  // namespace earshot

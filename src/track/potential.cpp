@@ -1,0 +1,67 @@
+// SPDX-License-Identifier: MIT
+#include "earshot/track/potential.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "earshot/beam/srp.hpp"
+
+namespace earshot {
+
+float source_probability(float snr, float threshold) noexcept {
+  if (!(threshold > 0.0f) || !std::isfinite(snr)) return 0.0f;
+  const float z = (snr - threshold) / (0.15f * threshold);
+  return 1.0f / (1.0f + std::exp(-std::clamp(z, -60.0f, 60.0f)));
+}
+
+potential_finder::potential_finder(const settings& s, const sphere_grid& grid)
+    : grid_(grid), refiner_(s, grid), count_(std::clamp(s.tracker.potential_sources, 1, max_potential_sources)),
+      suppress_samples_(static_cast<float>(s.tracker.suppress_samples)), threshold_(s.activity_threshold_sigma),
+      floor_ratio_(s.activity_floor_ratio), scratch_(grid.num_points()), masked_(grid.points_per_sphere(), 0) {}
+
+void potential_finder::process(srp_beamformer& beam, const energy_map& map, const refined_peak& first,
+                               const activity_result& activity, potential_set& out) noexcept {
+  const float sigma = map.noise_sigma;
+  const auto threshold = static_cast<float>(std::max(threshold_, floor_ratio_ * activity.floor));
+  auto add = [&](vec3 position, float energy) {
+    potential_source& p = out.items[static_cast<std::size_t>(out.count)];
+    p.position = position;
+    p.energy = energy;
+    p.snr = sigma > 0.0f && std::isfinite(energy) ? energy / sigma : 0.0f;
+    p.probability = source_probability(p.snr, threshold);
+    p.novelty = out.count == 0 ? 1.0f : source_probability(p.snr, secondary_factor * threshold);
+    ++out.count;
+  };
+  out.count = 0;
+  add(first.position, first.energy);
+  if (count_ == 1 || out.items[0].probability < stop_probability) return;
+
+  // Frequency domain: zero the found source's lags and recompute. Otherwise: mask directions on a copy.
+  bool suppressing = beam.suppress(first.position, suppress_samples_);
+  if (!suppressing) {
+    std::copy(map.values.begin(), map.values.end(), scratch_.values.begin());
+    std::fill(masked_.begin(), masked_.end(), 0);
+  }
+  const double mask_cos = std::cos(deg_to_rad(mask_deg));
+  const std::size_t per_sphere = grid_.points_per_sphere();
+  vec3 found = first.position;
+  for (int q = 1; q < count_; ++q) {
+    if (suppressing) {
+      beam.recompute(scratch_);
+    } else {
+      const vec3 u = normalized(found);
+      for (std::size_t k = 0; k < per_sphere; ++k)
+        if (dot(grid_.directions()[k], u) >= mask_cos) masked_[k] = 1;
+      for (std::size_t p = 0; p < scratch_.values.size(); ++p)
+        if (masked_[grid_.direction_of(p)] != 0) scratch_.values[p] = -1e30f;
+    }
+    const peak_result pk = find_peak(scratch_);
+    const refined_peak rp = refiner_.refine(beam, pk.index);
+    add(rp.position, rp.energy);
+    if (out.items[static_cast<std::size_t>(q)].probability < stop_probability) break;
+    found = rp.position;
+    if (suppressing && q + 1 < count_) suppressing = beam.suppress(found, suppress_samples_);
+  }
+}
+
+}  // namespace earshot

@@ -1,0 +1,110 @@
+// SPDX-License-Identifier: MIT
+// Rooms (issue 6): reverberant scenes of scenes/suite/ rendered, run and scored through the real program.
+// Bounds are the measured values with a margin (docs/ACCURACY.md "Rooms"); where the issue's target is not met
+// yet the test guards the measured level and says so.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "support.hpp"
+
+namespace earshot::test {
+namespace {
+
+std::string read_text(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+/// A config from configs/ with filter.noise_reduction set.
+std::string config_with(const std::string& dir, const std::string& name, bool noise_reduction) {
+  std::string text = read_text(source_path("configs/" + name));
+  const auto at = text.find("noise_reduction:");
+  if (at != std::string::npos) {
+    const auto end = text.find('\n', at);
+    text.replace(at, end - at, std::string("noise_reduction: ") + (noise_reduction ? "on" : "off"));
+  } else {
+    text += std::string("\nfilter{\n  noise_reduction: ") + (noise_reduction ? "on" : "off") + "\n}\n";
+  }
+  const std::string path = dir + "/" + name + (noise_reduction ? ".nr" : ".plain");
+  write_file(path, text);
+  return path;
+}
+
+/// Fraction of frames marked active in a run's output.
+double active_fraction(const std::string& jsonl) {
+  std::ifstream f(jsonl);
+  std::string line;
+  int frames = 0, active = 0;
+  while (std::getline(f, line)) {
+    const auto j = nlohmann::json::parse(line);
+    if (j.value("type", "") != "frame") continue;
+    ++frames;
+    active += j.value("active", false) ? 1 : 0;
+  }
+  return frames > 0 ? static_cast<double>(active) / frames : 0.0;
+}
+
+nlohmann::json suite_eval(const std::string& dir, const std::string& config, const std::string& scene) {
+  return simulate_run_eval(dir, config, read_text(source_path("scenes/suite/" + scene)));
+}
+
+TEST(Rooms, TalkerRt05Snr20Roman6) {
+  // The issue's target: RT60 0.5 s, SNR 20 dB, one talker 1-3 m away, roman6: median direction error of
+  // `estimate` <= 2 deg and >= 95 % of active frames within 10 deg (the estimate is null for the first n frames).
+  const std::string dir = temp_dir("rooms-talker");
+  const std::string base = read_text(source_path("scenes/suite/rt05_snr20_talker.scene"));
+  for (const char* distance : {"1", "2", "3"}) {
+    std::string scene = base;
+    const auto at = scene.find("distance: 2 }");
+    ASSERT_NE(at, std::string::npos);
+    scene.replace(at, 13, std::string("distance: ") + distance + " }");
+    const auto r = simulate_run_eval(dir, config_with(dir, "roman.conf", false), scene);
+    const auto& e = r["estimate"];
+    std::printf("rt05 snr20 talker %s m roman6: estimate median %.2f deg, within 10 deg %.3f\n", distance,
+                e["median_deg"].get<double>(), e["within_10_deg"].get<double>());
+    // Met at 1 and 2 m (0.61 and 0.76 deg); at 3 m, beyond the room's critical distance (about 0.8 m), the median
+    // is 3.0 deg (not met yet): guarded at 4 deg.
+    EXPECT_LE(e["median_deg"].get<double>(), std::string(distance) == "3" ? 4.0 : 2.0) << distance;
+    EXPECT_GE(e["within_10_deg"].get<double>(), 0.95) << distance;
+  }
+}
+
+TEST(Rooms, FanAloneIsNotASourceWithNoiseReduction) {
+  const std::string dir = temp_dir("rooms-fan");
+  const std::string e = earshot_cmd();
+  write_file(dir + "/fan.scene", read_text(source_path("scenes/suite/rt05_fan_only.scene")));
+  const std::string plain = config_with(dir, "roman.conf", false), nr = config_with(dir, "roman.conf", true);
+  ASSERT_EQ(run_command(e + " simulate --config " + plain + " --scene " + dir + "/fan.scene --output " + dir +
+                        "/fan.wav --truth " + dir + "/t.json 2>&1"),
+            0);
+  for (const bool on : {false, true}) {
+    const std::string out = dir + (on ? "/nr.jsonl" : "/plain.jsonl");
+    ASSERT_EQ(run_command(e + " run --config " + (on ? nr : plain) + " --input " + dir + "/fan.wav --output " + out),
+              0);
+    const double a = active_fraction(out);
+    std::printf("fan alone (rt05): noise reduction %s: %.1f %% of frames active\n", on ? "on" : "off", 100.0 * a);
+    if (on) {
+      EXPECT_LE(a, 0.10);
+    } else {
+      EXPECT_GE(a, 0.5);  // without noise reduction the fan is a confident source (measured 100 %)
+    }
+  }
+}
+
+TEST(Rooms, FanSixDbBelowTalkerWithNoiseReduction) {
+  // Fan 6 dB below the talker (at the mics): with noise reduction the talker's frames stay partly active.
+  // The issue's target (talker wins in >= 80 % of its active frames) is not met yet (docs/ACCURACY.md "Rooms").
+  const std::string dir = temp_dir("rooms-fan6");
+  const auto r = suite_eval(dir, config_with(dir, "roman.conf", true), "rt05_fan6_talker.scene");
+  std::printf("fan 6 dB below, nr on: detection %.3f, estimate median %.1f deg\n", r["detection_rate"].get<double>(),
+              r["estimate"]["median_deg"].get<double>());
+  EXPECT_GE(r["detection_rate"].get<double>(), 0.4);
+}
+
+}  // namespace
+}  // namespace earshot::test

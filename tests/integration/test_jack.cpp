@@ -1,0 +1,603 @@
+// SPDX-License-Identifier: MIT
+// Live capture against a real JACK server (../shared/recipes.md section 1): each test starts its own jackd with
+// the dummy backend (no realtime, unique name, 48 kHz, period 512 — not the hop of 2400), runs `earshot run
+// --jack`, and plays simulated audio into it with tests/tools/jack_player, which also records earshot's
+// pass-through ports. Everything has a deadline; every child process is killed when a test ends.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sndfile.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <thread>
+
+#include "earshot/dsp/iir_bandpass.hpp"
+#include "support.hpp"
+
+using namespace earshot;
+namespace fs = std::filesystem;
+
+#ifdef EARSHOT_JACK_PLAYER
+
+namespace {
+
+using clock_type = std::chrono::steady_clock;
+
+// A child process running `cmd` through /bin/sh (exec'd, so the pid is the program's own).
+class child {
+ public:
+  explicit child(const std::string& cmd) {
+    pid_ = fork();
+    if (pid_ == 0) {
+      setpgid(0, 0);
+      execl("/bin/sh", "sh", "-c", ("exec " + cmd).c_str(), static_cast<char*>(nullptr));
+      _exit(127);
+    }
+  }
+  ~child() {  // asked to stop first (so JACK clients close properly), killed if that does not work
+    signal(SIGTERM);
+    if (wait(3.0) < 0 && running()) {
+      ::kill(pid_, SIGKILL);
+      int st = 0;
+      waitpid(pid_, &st, 0);
+    }
+  }
+  child(const child&) = delete;
+  child& operator=(const child&) = delete;
+
+  pid_t pid() const { return pid_; }
+  bool running() {
+    if (pid_ <= 0 || done_) return false;
+    int st = 0;
+    if (waitpid(pid_, &st, WNOHANG) == pid_) {
+      done_ = true;
+      code_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+      return false;
+    }
+    return true;
+  }
+  void signal(int sig) {
+    if (running()) ::kill(pid_, sig);
+  }
+  /// The exit code (128 + signal when killed), or -1 when it still runs after timeout_s.
+  int wait(double timeout_s) {
+    const auto deadline = clock_type::now() + std::chrono::duration<double>(timeout_s);
+    while (running()) {
+      if (clock_type::now() > deadline) return -1;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return code_;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  bool done_ = false;
+  int code_ = -1;
+};
+
+// Whether any jackd (not a zombie) runs on this machine.
+bool any_jackd_running() {
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator("/proc", ec)) {
+    std::ifstream stat(e.path() / "stat");
+    std::string text;
+    if (!stat || !std::getline(stat, text)) continue;
+    const auto open = text.find('('), close = text.rfind(')');
+    if (open == std::string::npos || close == std::string::npos || close + 2 >= text.size()) continue;
+    if (text.substr(open + 1, close - open - 1) == "jackd" && text[close + 2] != 'Z') return true;
+  }
+  return false;
+}
+
+// A jackd of our own, per the recipe: dummy backend, no realtime, -p 128 ports (small /dev/shm), unique name.
+class jack_server {
+ public:
+  explicit jack_server(int rate = 48000, int period = 512) : rate_(rate), period_(period) {
+    static int count = 0;
+    name_ = "earshot_t" + std::to_string(getpid()) + "_" + std::to_string(++count);
+    setenv("JACK_NO_START_SERVER", "1", 1);
+    log_ = fs::temp_directory_path() / (name_ + ".log");
+    ready_ = start();
+  }
+  ~jack_server() {
+    if (!stop()) killed_ = true;
+    // A jackd that died without unregistering keeps its slot in JACK's server registry in /dev/shm (a few slots
+    // for all names): a new jackd of the same name takes the slot over, and its clean exit frees it.
+    if (killed_ && start()) stop();
+    cleanup();
+  }
+  jack_server(const jack_server&) = delete;
+  jack_server& operator=(const jack_server&) = delete;
+
+  bool ready() const { return ready_; }
+  const std::string& name() const { return name_; }
+  std::string log() const {
+    std::ifstream f(log_);
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  }
+  void kill_now() {
+    proc_->signal(SIGKILL);
+    proc_->wait(5.0);
+    killed_ = true;
+  }
+
+ private:
+  bool start() {
+    proc_ = std::make_unique<child>("jackd --no-realtime -p 128 -n " + name_ + " -d dummy -r " +
+                                    std::to_string(rate_) + " -p " + std::to_string(period_) + " -C 6 -P 6 >" +
+                                    log_.string() + " 2>&1");
+    const auto deadline = clock_type::now() + std::chrono::seconds(20);
+    while (clock_type::now() < deadline && proc_->running()) {
+      if (test::run_command("jack_lsp -s " + name_ + " >/dev/null 2>&1") == 0) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return false;
+  }
+  // SIGTERM, and SIGKILL after 5 s; whether it exited cleanly.
+  bool stop() {
+    if (!proc_->running()) return !killed_;
+    proc_->signal(SIGTERM);
+    if (proc_->wait(5.0) >= 0) return true;
+    proc_->signal(SIGKILL);
+    proc_->wait(5.0);
+    return false;
+  }
+  // Leftovers of this server's name in /dev/shm (sockets, semaphores), only when no jackd runs at all.
+  void cleanup() {
+    std::error_code ec;
+    fs::remove(log_, ec);
+    if (any_jackd_running()) return;
+    for (const auto& e : fs::directory_iterator("/dev/shm", ec)) {
+      const std::string f = e.path().filename().string();
+      if (f.rfind("jack", 0) == 0 && f.find(name_) != std::string::npos) fs::remove_all(e.path(), ec);
+    }
+  }
+
+  int rate_, period_;
+  std::string name_;
+  fs::path log_;
+  std::unique_ptr<child> proc_;
+  bool ready_ = false, killed_ = false;
+};
+
+std::string read_text(const std::string& path) {
+  std::ifstream f(path);
+  return std::string(std::istreambuf_iterator<char>(f), {});
+}
+
+// Every whole line of a JSON Lines file, parsed; `partial` is set when the file does not end with a newline.
+std::vector<nlohmann::json> json_lines(const std::string& path, bool* partial = nullptr) {
+  const std::string text = read_text(path);
+  std::vector<nlohmann::json> lines;
+  std::size_t at = 0;
+  while (true) {
+    const std::size_t nl = text.find('\n', at);
+    if (nl == std::string::npos) break;
+    lines.push_back(nlohmann::json::parse(text.substr(at, nl - at)));
+    at = nl + 1;
+  }
+  if (partial) *partial = at != text.size();
+  return lines;
+}
+
+std::vector<nlohmann::json> of_type(const std::vector<nlohmann::json>& lines, const std::string& type) {
+  std::vector<nlohmann::json> v;
+  for (const auto& l : lines)
+    if (l.value("type", "") == type) v.push_back(l);
+  return v;
+}
+
+// Waits until `path` holds at least `frames` frame lines and a stats line; returns that stats line (null on
+// timeout).
+nlohmann::json wait_for_output(const std::string& path, std::size_t frames, double timeout_s, child& proc) {
+  const auto deadline = clock_type::now() + std::chrono::duration<double>(timeout_s);
+  while (clock_type::now() < deadline && proc.running()) {
+    const auto lines = json_lines(path);
+    const auto stats = of_type(lines, "stats");
+    if (!stats.empty() && of_type(lines, "frame").size() >= frames) return stats.front();
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return nullptr;
+}
+
+const std::string roman = test::source_path("configs/roman.conf");
+
+// The test audio: white noise from a source that jumps every second (so a frame offset is measurable),
+// simulated once per test program and length.
+const std::string& scene_audio(int seconds = 4) {
+  static std::map<int, std::string> made;
+  if (const auto it = made.find(seconds); it != made.end()) return it->second;
+  const std::string dir = test::temp_dir("jack-audio-" + std::to_string(seconds));
+  const std::vector<vec3> positions = {{45, 10, 1.5}, {150, 0, 2.0}, {-100, 20, 1.0}, {-30, -10, 2.0}};
+  test::write_file(dir + "/scene.scene",
+                   test::hopping_scene("white", std::vector<vec3>(positions.begin(), positions.begin() + seconds),
+                                       1.0, 30.0, 3));
+  std::string out;
+  const int rc = test::run_command(test::earshot_cmd() + " simulate --config " + roman + " --scene " + dir +
+                                       "/scene.scene --output " + dir + "/in.wav --truth " + dir + "/truth.json 2>&1",
+                                   &out);
+  if (rc != 0) throw std::runtime_error("simulate failed: " + out);
+  return made[seconds] = dir + "/in.wav";
+}
+
+// The command line of a live run writing dir/live.jsonl and dir/err.txt (removed first, so a wait sees only this
+// run's lines); `extra` may name another --config.
+std::string earshot_jack(const jack_server& srv, const std::string& dir, const std::string& extra = "",
+                         const std::string& env = "") {
+  std::error_code ec;
+  fs::remove(dir + "/live.jsonl", ec);
+  fs::remove(dir + "/err.txt", ec);
+  const std::string config = extra.find("--config") == std::string::npos ? "--config " + roman + " " : "";
+  return "env " + env + " " + test::earshot_cmd() + " run " + config + "--jack --jack-server " + srv.name() + " " +
+         extra + " --output " + dir + "/live.jsonl 2>" + dir + "/err.txt";
+}
+
+// Runs the player to the end; returns its JSON summary (null when it failed).
+nlohmann::json play(const jack_server& srv, const std::string& wav, const std::string& args, std::string* raw = nullptr) {
+  std::string out;
+  const int rc = test::run_command("timeout 60 " + std::string(EARSHOT_JACK_PLAYER) + " --server " + srv.name() +
+                                       " --play " + wav + " --to earshot:in_ --timeout-s 40 " + args + " 2>&1",
+                                   &out);
+  if (raw) *raw = out;
+  if (rc != 0) return nullptr;
+  return nlohmann::json::parse(out.substr(out.find('{')));
+}
+
+// Final checks every run's output must pass: whole lines only, frames then a final stats line then an end line,
+// captured = processed + dropped with nothing left in the ring.
+void expect_whole_output(const std::string& path, const std::string& reason) {
+  bool partial = true;
+  std::vector<nlohmann::json> lines;
+  ASSERT_NO_THROW(lines = json_lines(path, &partial)) << "a line is not valid JSON";
+  EXPECT_FALSE(partial) << "the output ends inside a line";
+  ASSERT_GE(lines.size(), 2u);
+  const auto& end = lines.back();
+  const auto& stats = lines[lines.size() - 2];
+  EXPECT_EQ(end["type"], "end");
+  EXPECT_EQ(end["reason"], reason);
+  EXPECT_EQ(end["frames"].get<std::size_t>(), of_type(lines, "frame").size());
+  EXPECT_EQ(stats["type"], "stats");
+  EXPECT_EQ(stats["final"], true);
+  EXPECT_EQ(stats["captured_samples"].get<std::int64_t>(),
+            stats["processed_samples"].get<std::int64_t>() + stats["dropped_samples"].get<std::int64_t>());
+  EXPECT_EQ(stats["buffered_samples"], 0);
+}
+
+bool same_point(const nlohmann::json& a, const nlohmann::json& b) {
+  return a["x"] == b["x"] && a["y"] == b["y"] && a["z"] == b["z"];
+}
+
+void write_wav(const std::string& path, const std::vector<std::vector<float>>& planar, int rate) {
+  SF_INFO info{};
+  info.samplerate = rate;
+  info.channels = static_cast<int>(planar.size());
+  info.format = SF_FORMAT_WAV | SF_FORMAT_FLOAT;
+  SNDFILE* f = sf_open(path.c_str(), SFM_WRITE, &info);
+  ASSERT_NE(f, nullptr);
+  std::vector<float> inter(planar.size() * planar[0].size());
+  for (std::size_t i = 0; i < planar[0].size(); ++i)
+    for (std::size_t c = 0; c < planar.size(); ++c) inter[i * planar.size() + c] = planar[c][i];
+  sf_writef_float(f, inter.data(), static_cast<sf_count_t>(planar[0].size()));
+  sf_close(f);
+}
+
+std::vector<std::vector<float>> read_wav(const std::string& path) {
+  SF_INFO info{};
+  SNDFILE* f = sf_open(path.c_str(), SFM_READ, &info);
+  if (f == nullptr) return {};
+  std::vector<float> inter(static_cast<std::size_t>(info.frames * info.channels));
+  sf_readf_float(f, inter.data(), info.frames);
+  sf_close(f);
+  std::vector<std::vector<float>> planar(static_cast<std::size_t>(info.channels),
+                                         std::vector<float>(static_cast<std::size_t>(info.frames)));
+  for (std::size_t i = 0; i < planar[0].size(); ++i)
+    for (std::size_t c = 0; c < planar.size(); ++c) planar[c][i] = inter[i * planar.size() + c];
+  return planar;
+}
+
+}  // namespace
+
+// The live run sees the same audio as a file run and must find the same peak grid point. The player starts the
+// file on earshot's hop grid (earshot reports the JACK frame time of its capture position 0), so live frame
+// k + j holds exactly the samples of file frame j; the test also measures the offset k from the peaks alone.
+TEST(jack, live_frames_agree_with_the_file_run) {
+  const jack_server srv;
+  ASSERT_TRUE(srv.ready()) << srv.log();
+  const std::string dir = test::temp_dir("jack-agree");
+  const std::string wav = scene_audio();
+  child earshot(earshot_jack(srv, dir));
+  const nlohmann::json first = wait_for_output(dir + "/live.jsonl", 0, 30.0, earshot);
+  ASSERT_FALSE(first.is_null()) << read_text(dir + "/err.txt");
+  EXPECT_EQ(first["server_sample_rate"], 48000);
+  EXPECT_EQ(first["period_frames"], 512);
+  const nlohmann::json p = play(srv, wav, "--align-frame " + std::to_string(first["start_frame_time"].get<std::uint32_t>()) +
+                                              " --align-step 2400");
+  ASSERT_FALSE(p.is_null());
+  earshot.signal(SIGINT);
+  ASSERT_EQ(earshot.wait(20.0), 0) << read_text(dir + "/err.txt");
+  expect_whole_output(dir + "/live.jsonl", "interrupted");
+  const auto final_stats = of_type(json_lines(dir + "/live.jsonl"), "stats").back();
+  std::printf("[ jack     ] latency p50 %.2f ms, p99 %.2f ms, max %.2f ms over %lld frames; %lld xruns, %lld dropped\n",
+              final_stats["latency_ms_p50"].get<double>(), final_stats["latency_ms_p99"].get<double>(),
+              final_stats["latency_ms_max"].get<double>(), static_cast<long long>(final_stats["frames"].get<std::int64_t>()),
+              static_cast<long long>(final_stats["xruns"].get<std::int64_t>()),
+              static_cast<long long>(final_stats["dropped_samples"].get<std::int64_t>()));
+
+  ASSERT_EQ(test::run_command(test::earshot_cmd() + " run --config " + roman + " --input " + wav + " --output " + dir +
+                              "/file.jsonl --no-progress"),
+            0);
+  std::vector<nlohmann::json> file;
+  for (const auto& f : of_type(json_lines(dir + "/file.jsonl"), "frame"))
+    if (!f.value("padded", false)) file.push_back(f);
+  // Live frames by hop index: an xrun of the (non-realtime, shared) server loses periods, and the frames that
+  // would hold them are skipped, not spliced, so the others stay on the grid.
+  std::map<std::int64_t, nlohmann::json> live;
+  std::int64_t gaps = 0;
+  for (const auto& l : of_type(json_lines(dir + "/live.jsonl"), "frame")) {
+    live[l["frame"].get<std::int64_t>()] = l;
+    if (l.value("gap", false)) ++gaps;
+  }
+  ASSERT_GT(file.size(), 70u);
+  ASSERT_FALSE(live.empty());
+  const std::int64_t predicted = p["align_offset"].get<std::int64_t>() / 2400;
+  // Measure the offset: the one that makes the most peaks agree (a missing live frame counts as disagreeing).
+  std::int64_t best = -1;
+  std::size_t best_agree = 0;
+  for (std::int64_t off = 0; off <= live.rbegin()->first; ++off) {
+    std::size_t agree = 0;
+    for (std::size_t j = 0; j < file.size(); ++j) {
+      const auto it = live.find(off + static_cast<std::int64_t>(j));
+      if (it != live.end() && same_point(it->second["peak"], file[j]["peak"])) ++agree;
+    }
+    if (agree > best_agree) {
+      best_agree = agree;
+      best = off;
+    }
+  }
+  const double share = static_cast<double>(best_agree) / static_cast<double>(file.size());
+  std::printf("[ jack     ] offset measured %lld (predicted %lld), peaks agree in %zu of %zu frames (%.1f%%), %lld gaps\n",
+              static_cast<long long>(best), static_cast<long long>(predicted), best_agree, file.size(), 100 * share,
+              static_cast<long long>(gaps));
+  EXPECT_GE(share, 0.95);
+  EXPECT_EQ(best, predicted);
+  // Aligned exactly, frame k + j holds the samples of file frame j: t differs by the constant k * hop.
+  for (std::size_t j = 0; j < file.size(); ++j) {
+    const auto it = live.find(best + static_cast<std::int64_t>(j));
+    if (it != live.end()) {
+      EXPECT_NEAR(it->second["t"].get<double>() - file[j]["t"].get<double>(), 0.05 * static_cast<double>(best), 1e-3);
+    }
+  }
+}
+
+// The pass-through ports carry the very samples that arrived, in the same period: the player's recorder client
+// (downstream of earshot in the graph) compares them bit for bit at the same frame time.
+TEST(jack, passthrough_ports_are_bit_exact) {
+  const jack_server srv;
+  ASSERT_TRUE(srv.ready()) << srv.log();
+  const std::string dir = test::temp_dir("jack-bitexact");
+  child earshot(earshot_jack(srv, dir));
+  ASSERT_FALSE(wait_for_output(dir + "/live.jsonl", 0, 30.0, earshot).is_null()) << read_text(dir + "/err.txt");
+  std::string raw;
+  const nlohmann::json p = play(srv, scene_audio(2), "--record-from earshot:out_", &raw);
+  ASSERT_FALSE(p.is_null()) << raw;
+  EXPECT_EQ(p["recorded"].get<std::int64_t>(), 6 * p["played"].get<std::int64_t>());
+  EXPECT_EQ(p["mismatched"], 0) << "first mismatch at sample " << p["first_mismatch"];
+  earshot.signal(SIGTERM);
+  EXPECT_EQ(earshot.wait(20.0), 0);
+  expect_whole_output(dir + "/live.jsonl", "interrupted");
+}
+
+// With jack_ports.passthrough: filtered, the output ports carry the band-passed input: exactly what the same IIR
+// band-pass gives offline (its output does not depend on the block sizes).
+TEST(jack, filtered_passthrough_equals_the_band_pass) {
+  const jack_server srv;
+  ASSERT_TRUE(srv.ready()) << srv.log();
+  const std::string dir = test::temp_dir("jack-filtered");
+  std::string conf = read_text(roman);
+  const auto at = conf.find("passthrough: raw");
+  ASSERT_NE(at, std::string::npos);
+  conf.replace(at, 16, "passthrough: filtered");
+  test::write_file(dir + "/filtered.conf", conf);
+  const settings s = load_settings(dir + "/filtered.conf");
+  ASSERT_TRUE(s.passthrough_filtered);
+  auto planar = read_wav(scene_audio(2));
+  ASSERT_EQ(planar.size(), 6u);
+  iir_bandpass bp(s.band_low_hz, s.band_high_hz, s.sample_rate_hz, 6);
+  for (std::size_t c = 0; c < 6; ++c) bp.process(static_cast<int>(c), planar[c].data(), planar[c].data(), planar[c].size());
+  write_wav(dir + "/expect.wav", planar, 48000);
+
+  child earshot(earshot_jack(srv, dir, "--config " + dir + "/filtered.conf"));
+  ASSERT_FALSE(wait_for_output(dir + "/live.jsonl", 0, 30.0, earshot).is_null()) << read_text(dir + "/err.txt");
+  std::string raw;
+  const nlohmann::json p =
+      play(srv, scene_audio(2), "--record-from earshot:out_ --expect " + dir + "/expect.wav", &raw);
+  ASSERT_FALSE(p.is_null()) << raw;
+  EXPECT_EQ(p["recorded"].get<std::int64_t>(), 6 * p["played"].get<std::int64_t>());
+  EXPECT_EQ(p["mismatched"], 0) << "first mismatch at sample " << p["first_mismatch"];
+  earshot.signal(SIGINT);
+  EXPECT_EQ(earshot.wait(20.0), 0);
+}
+
+// SIGINT in the middle of playback: exit 0, the output is whole lines, the last one the end line.
+TEST(jack, sigint_mid_run_ends_cleanly) {
+  const jack_server srv;
+  ASSERT_TRUE(srv.ready()) << srv.log();
+  const std::string dir = test::temp_dir("jack-sigint");
+  child earshot(earshot_jack(srv, dir));
+  ASSERT_FALSE(wait_for_output(dir + "/live.jsonl", 0, 30.0, earshot).is_null()) << read_text(dir + "/err.txt");
+  child player(std::string(EARSHOT_JACK_PLAYER) + " --server " + srv.name() + " --play " + scene_audio() +
+               " --to earshot:in_ --timeout-s 30 >/dev/null 2>&1");
+  ASSERT_FALSE(wait_for_output(dir + "/live.jsonl", 25, 20.0, earshot).is_null());
+  earshot.signal(SIGINT);
+  EXPECT_EQ(earshot.wait(20.0), 0) << read_text(dir + "/err.txt");
+  expect_whole_output(dir + "/live.jsonl", "interrupted");
+  EXPECT_EQ(read_text(dir + "/err.txt").find("failure"), std::string::npos) << read_text(dir + "/err.txt");
+}
+
+// The server killed mid-run: exit 1, a clear message, the output whole and ending with stats and end lines that
+// say why.
+TEST(jack, server_killed_mid_run_exits_1_with_output_intact) {
+  jack_server srv;
+  ASSERT_TRUE(srv.ready()) << srv.log();
+  const std::string dir = test::temp_dir("jack-kill");
+  child earshot(earshot_jack(srv, dir));
+  ASSERT_FALSE(wait_for_output(dir + "/live.jsonl", 10, 30.0, earshot).is_null()) << read_text(dir + "/err.txt");
+  srv.kill_now();
+  EXPECT_EQ(earshot.wait(20.0), 1);
+  const std::string err = read_text(dir + "/err.txt");
+  EXPECT_NE(err.find("JACK server"), std::string::npos) << err;
+  EXPECT_NE(err.find("went away"), std::string::npos) << err;
+  expect_whole_output(dir + "/live.jsonl", "server_shutdown");
+  EXPECT_GE(of_type(json_lines(dir + "/live.jsonl"), "frame").size(), 10u);
+}
+
+// A processing thread slowed far below real time (the test hook): the ring drops samples, the drops are counted
+// and flagged on the next frame, captured = processed + dropped, and the callback keeps JACK's pace throughout.
+TEST(jack, slow_processing_drops_samples_at_the_ring) {
+  const jack_server srv;
+  ASSERT_TRUE(srv.ready()) << srv.log();
+  const std::string dir = test::temp_dir("jack-slow");
+  child earshot(earshot_jack(srv, dir, "", "EARSHOT_TEST_SLOW_MS=400"));
+  ASSERT_FALSE(wait_for_output(dir + "/live.jsonl", 0, 30.0, earshot).is_null()) << read_text(dir + "/err.txt");
+  // The ring holds 65536 samples (1.37 s); consuming 2400 samples per 0.4 s it overflows after about 1.6 s.
+  const auto deadline = clock_type::now() + std::chrono::seconds(20);
+  while (clock_type::now() < deadline && earshot.running()) {
+    const auto stats = of_type(json_lines(dir + "/live.jsonl"), "stats");
+    if (!stats.empty() && stats.back()["dropped_samples"].get<std::int64_t>() > 0 &&
+        of_type(json_lines(dir + "/live.jsonl"), "frame").size() > 8)
+      break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  earshot.signal(SIGINT);
+  EXPECT_EQ(earshot.wait(20.0), 0) << read_text(dir + "/err.txt");
+  expect_whole_output(dir + "/live.jsonl", "interrupted");
+  const auto lines = json_lines(dir + "/live.jsonl");
+  const auto stats = of_type(lines, "stats");
+  const auto frames = of_type(lines, "frame");
+  const auto& last = stats.back();
+  const auto dropped = last["dropped_samples"].get<std::int64_t>();
+  std::printf("[ jack     ] captured %lld, processed %lld, dropped %lld samples, %lld gap frames, %lld xruns\n",
+              static_cast<long long>(last["captured_samples"].get<std::int64_t>()),
+              static_cast<long long>(last["processed_samples"].get<std::int64_t>()), static_cast<long long>(dropped),
+              static_cast<long long>(last["gap_frames"].get<std::int64_t>()),
+              static_cast<long long>(last["xruns"].get<std::int64_t>()));
+  EXPECT_GT(dropped, 0);
+  EXPECT_EQ(dropped % 512, 0) << "whole periods are dropped";
+  // Flagged on the next frame: frames before the first drop have no gap, some frame after it has.
+  std::size_t first_gap = frames.size();
+  for (std::size_t i = 0; i < frames.size(); ++i)
+    if (frames[i].value("gap", false)) {
+      first_gap = i;
+      break;
+    }
+  ASSERT_LT(first_gap, frames.size()) << "no frame is flagged as a gap";
+  EXPECT_GT(first_gap, 0u);
+  EXPECT_GE(last["gap_frames"].get<std::int64_t>(), 1);
+  // After a gap the frames skip the hops whose samples were lost, and stay on the hop grid.
+  EXPECT_GT(frames[first_gap]["frame"].get<std::int64_t>() - frames[first_gap - 1]["frame"].get<std::int64_t>(), 1);
+  for (const auto& f : frames)
+    EXPECT_NEAR(f["t"].get<double>(), 0.05 * f["frame"].get<double>() + 4096 / 2.0 / 48000, 1e-3);
+  // The callback never waited for the slow consumer: every period was captured, at JACK's pace.
+  for (const auto& s : stats) {  // mid-run the two counters are read a moment apart: one period may separate them
+    EXPECT_NEAR(s["captured_samples"].get<double>(), s["periods"].get<double>() * 512, s["final"] == true ? 0 : 512);
+    EXPECT_EQ(s["captured_samples"].get<std::int64_t>(),
+              s["processed_samples"].get<std::int64_t>() + s["dropped_samples"].get<std::int64_t>() +
+                  s["buffered_samples"].get<std::int64_t>());
+  }
+  const auto& mid = stats[stats.size() - 2];  // the last stats line written while capturing
+  EXPECT_GT(mid["audio_seconds"].get<double>(), 0.7 * mid["wall_seconds"].get<double>() - 0.1);
+}
+
+// A server at another rate: a clear error and exit 2; with --resample it runs, and a period of 1024 works too.
+TEST(jack, other_server_rate_needs_resample) {
+  const jack_server srv(44100, 1024);
+  ASSERT_TRUE(srv.ready()) << srv.log();
+  const std::string dir = test::temp_dir("jack-rate");
+  {
+    child earshot(earshot_jack(srv, dir));
+    EXPECT_EQ(earshot.wait(30.0), 2);
+    const std::string err = read_text(dir + "/err.txt");
+    EXPECT_NE(err.find("44100"), std::string::npos) << err;
+    EXPECT_NE(err.find("--resample"), std::string::npos) << err;
+  }
+  child earshot(earshot_jack(srv, dir, "--resample"));
+  const nlohmann::json first = wait_for_output(dir + "/live.jsonl", 0, 30.0, earshot);
+  ASSERT_FALSE(first.is_null()) << read_text(dir + "/err.txt");
+  EXPECT_EQ(first["server_sample_rate"], 44100);
+  EXPECT_EQ(first["period_frames"], 1024);
+  ASSERT_FALSE(wait_for_output(dir + "/live.jsonl", 20, 20.0, earshot).is_null());
+  earshot.signal(SIGINT);
+  EXPECT_EQ(earshot.wait(20.0), 0);
+  expect_whole_output(dir + "/live.jsonl", "interrupted");
+  const auto frames = of_type(json_lines(dir + "/live.jsonl"), "frame");
+  // Frames at the config's rate: one every 2400 samples at 48 kHz, i.e. t advances 0.05 s per frame.
+  ASSERT_GE(frames.size(), 20u);
+  EXPECT_NEAR(frames[10]["t"].get<double>() - frames[9]["t"].get<double>(), 0.05, 1e-3);
+}
+
+// `earshot ports` lists the capture ports (outputs, physical and software), not the playback ports; --connect
+// accepts a list or a pattern and rejects names that do not exist.
+TEST(jack, ports_and_connect) {
+  const jack_server srv;
+  ASSERT_TRUE(srv.ready()) << srv.log();
+  const std::string dir = test::temp_dir("jack-ports");
+  std::string out;
+  ASSERT_EQ(test::run_command("timeout 30 " + test::earshot_cmd() + " ports --jack-server " + srv.name(), &out), 0);
+  for (int k = 1; k <= 6; ++k)
+    EXPECT_NE(out.find("system:capture_" + std::to_string(k) + "\n"), std::string::npos) << out;
+  EXPECT_EQ(out.find("playback"), std::string::npos) << out;
+  {
+    child earshot(earshot_jack(srv, dir, "--connect 'system:capture_2,system:capture_1'"));
+    ASSERT_FALSE(wait_for_output(dir + "/live.jsonl", 0, 30.0, earshot).is_null()) << read_text(dir + "/err.txt");
+    ASSERT_EQ(test::run_command("timeout 30 " + test::earshot_cmd() + " ports --jack-server " + srv.name(), &out), 0);
+    EXPECT_NE(out.find("earshot:out_1\n"), std::string::npos) << "software capture ports are listed too";
+    ASSERT_EQ(test::run_command("timeout 30 jack_lsp -c -s " + srv.name(), &out), 0);
+    EXPECT_NE(out.find("earshot:in_1\n   system:capture_2"), std::string::npos) << out;
+    EXPECT_NE(out.find("earshot:in_2\n   system:capture_1"), std::string::npos) << out;
+    earshot.signal(SIGINT);
+    EXPECT_EQ(earshot.wait(20.0), 0);
+  }
+  {
+    child earshot(earshot_jack(srv, dir, "--connect 'system:capture_.*'"));
+    ASSERT_FALSE(wait_for_output(dir + "/live.jsonl", 0, 30.0, earshot).is_null()) << read_text(dir + "/err.txt");
+    ASSERT_EQ(test::run_command("timeout 30 jack_lsp -c -s " + srv.name(), &out), 0);
+    for (int k = 1; k <= 6; ++k)
+      EXPECT_NE(out.find("earshot:in_" + std::to_string(k) + "\n   system:capture_" + std::to_string(k)),
+                std::string::npos)
+          << out;
+    earshot.signal(SIGINT);
+    EXPECT_EQ(earshot.wait(20.0), 0);
+    EXPECT_NE(read_text(dir + "/err.txt").find("connected system:capture_6 -> earshot:in_6"), std::string::npos);
+  }
+  {
+    child earshot(earshot_jack(srv, dir, "--connect 'system:capture_1,system:nope'"));
+    EXPECT_EQ(earshot.wait(30.0), 2);
+    EXPECT_NE(read_text(dir + "/err.txt").find("system:nope"), std::string::npos) << read_text(dir + "/err.txt");
+  }
+}
+
+// No server by that name: exit 1 with a message that says so (and no auto-started jackd).
+TEST(jack, no_server_is_a_clear_failure) {
+  const std::string dir = test::temp_dir("jack-none");
+  std::string out;
+  EXPECT_EQ(test::run_command("JACK_NO_START_SERVER=1 timeout 30 " + test::earshot_cmd() +
+                                  " ports --jack-server earshot_no_such_server 2>&1",
+                              &out),
+            1);
+  EXPECT_NE(out.find("no such server"), std::string::npos) << out;
+  EXPECT_EQ(test::run_command("JACK_NO_START_SERVER=1 timeout 30 " + test::earshot_cmd() + " run --config " + roman +
+                                  " --jack --jack-server earshot_no_such_server --output " + dir + "/o.jsonl 2>&1",
+                              &out),
+            1);
+  EXPECT_NE(out.find("earshot_no_such_server"), std::string::npos) << out;
+}
+
+#else
+
+TEST(jack, skipped_without_jack) { GTEST_SKIP() << "built without JACK (no EARSHOT_HAVE_JACK)"; }
+
+#endif

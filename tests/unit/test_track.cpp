@@ -1,0 +1,476 @@
+// SPDX-License-Identifier: MIT
+// Unit tests of the tracker stage (track/): the random numbers, P_q, the particle filter on fixed synthetic
+// observations with a seeded RNG (confirmation, accuracy, motion, removal, clutter, several sources, repeatability),
+// the potential-source search on synthetic point sources (frequency domain and the time-domain fallback), the
+// tracker{} config block and the frame line's tracks.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <random>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "earshot/beam/srp.hpp"
+#include "earshot/config/tree.hpp"
+#include "earshot/core/error.hpp"
+#include "earshot/io/json_lines.hpp"
+#include "earshot/pipeline/pipeline.hpp"
+#include "earshot/track/potential.hpp"
+#include "earshot/track/random.hpp"
+#include "earshot/track/tracker.hpp"
+#include "support.hpp"
+
+using namespace earshot;
+
+namespace {
+
+settings roman() {
+  static const settings s = test::config("roman.conf");
+  return s;
+}
+
+/// Synthetic observations of sources at given (azimuth, elevation, distance), with seeded direction noise.
+class observer {
+ public:
+  explicit observer(std::uint64_t seed, double sigma_deg = 1.5) : rng_(seed), noise_(0.0, sigma_deg) {}
+  potential_source see(vec3 aed, float probability = 0.99f) {
+    potential_source p;
+    p.position = from_spherical_deg(aed.x + noise_(rng_), aed.y + noise_(rng_), aed.z);
+    p.probability = probability;
+    p.snr = 20.0f;
+    p.energy = 0.1f;
+    return p;
+  }
+  /// A potential source with a low P_q somewhere at random (noise).
+  potential_source clutter(float probability = 0.02f) {
+    std::uniform_real_distribution<double> az(-180, 180), el(-60, 60), d(0.4, 6);
+    potential_source p;
+    p.position = from_spherical_deg(az(rng_), el(rng_), d(rng_));
+    p.probability = probability;
+    p.novelty = probability;
+    p.snr = 2.0f;
+    return p;
+  }
+
+ private:
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> noise_;
+};
+
+potential_set set_of(std::initializer_list<potential_source> items) {
+  potential_set s;
+  for (const auto& p : items) s.items[static_cast<std::size_t>(s.count++)] = p;
+  return s;
+}
+
+const track* find_track(const track_set& t, std::int64_t id) {
+  for (int i = 0; i < t.count; ++i)
+    if (t.items[static_cast<std::size_t>(i)].id == id) return &t.items[static_cast<std::size_t>(i)];
+  return nullptr;
+}
+
+double error_deg(const track& t, vec3 aed) {
+  return angle_between_deg(t.position.position, from_spherical_deg(aed.x, aed.y, aed.z));
+}
+
+}  // namespace
+
+TEST(track_rng, repeats_with_a_seed_and_is_standard_normal) {
+  track_rng a(7), b(7), c(8);
+  bool differs = false;
+  for (int i = 0; i < 100; ++i) {
+    const std::uint64_t x = a.next();
+    EXPECT_EQ(x, b.next());
+    differs = differs || x != c.next();
+  }
+  EXPECT_TRUE(differs);
+  track_rng g(3);
+  double sum = 0, sq = 0;
+  const int n = 200000;
+  for (int i = 0; i < n; ++i) {
+    const double v = g.normal();
+    sum += v;
+    sq += v * v;
+  }
+  EXPECT_NEAR(sum / n, 0.0, 0.01);
+  EXPECT_NEAR(sq / n, 1.0, 0.01);
+  for (int i = 0; i < 1000; ++i) {
+    const double u = g.uniform();
+    ASSERT_GE(u, 0.0);
+    ASSERT_LT(u, 1.0);
+  }
+}
+
+TEST(potential, probability_is_a_logistic_in_snr_around_the_threshold) {
+  EXPECT_LT(source_probability(1.0f, 6.0f), 0.01f);  // noise alone
+  EXPECT_NEAR(source_probability(6.0f, 6.0f), 0.5f, 1e-6f);
+  EXPECT_GT(source_probability(12.0f, 6.0f), 0.99f);
+  EXPECT_LT(source_probability(5.0f, 6.0f), source_probability(5.5f, 6.0f));
+  EXPECT_EQ(source_probability(NAN, 6.0f), 0.0f);
+}
+
+TEST(tracker, confirms_a_fixed_source_after_confirm_frames_and_locates_it) {
+  settings s = roman();
+  s.tracker.confirm_frames = 3;
+  tracker tr(s);
+  observer obs(1);
+  const vec3 src{40, 15, 1.5};
+  track_set out;
+  for (int f = 0; f < 60; ++f) {
+    tr.process(set_of({obs.see(src)}), out);
+    if (f < 2) {
+      EXPECT_EQ(out.count, 0) << "frame " << f;
+    } else {
+      ASSERT_EQ(out.count, 1) << "frame " << f;
+      EXPECT_EQ(out.items[0].id, 1);
+    }
+  }
+  const track& t = out.items[0];
+  EXPECT_LT(error_deg(t, src), 1.0);
+  EXPECT_GT(t.activity, 0.9f);
+  EXPECT_GT(t.existence, 0.9f);
+  EXPECT_LT(norm(t.velocity_m_s), 0.2);  // still
+  EXPECT_GT(t.position.distance_m, 0.4);
+  EXPECT_LT(t.position.distance_m, 5.0);
+}
+
+TEST(tracker, removes_a_track_between_0_8_and_1_s_after_its_last_observation) {
+  const settings s = roman();
+  const double hop_s = s.hop_samples / s.sample_rate_hz;
+  tracker tr(s);
+  observer obs(2);
+  track_set out;
+  for (int f = 0; f < 40; ++f) tr.process(set_of({obs.see({-100, 0, 2})}), out);
+  ASSERT_EQ(out.count, 1);
+  int frames = 0;
+  while (out.count > 0 && frames < 100) {
+    tr.process(set_of({}), out);
+    ++frames;
+    if (out.count > 0) {
+      EXPECT_LT(out.items[0].activity, 0.2f);  // silent, but still there
+    }
+  }
+  const double removed_after_s = frames * hop_s;
+  EXPECT_GE(removed_after_s, 0.8);  // survives a talker's pause
+  EXPECT_LE(removed_after_s, 1.0);
+  EXPECT_EQ(tr.num_tracks(), 0);
+}
+
+TEST(tracker, survives_a_short_pause_without_a_new_id) {
+  tracker tr(roman());
+  observer obs(3);
+  track_set out;
+  const vec3 src{150, -10, 1.2};
+  for (int f = 0; f < 30; ++f) tr.process(set_of({obs.see(src)}), out);
+  for (int f = 0; f < 14; ++f) tr.process(set_of({}), out);  // 0.7 s pause
+  for (int f = 0; f < 10; ++f) tr.process(set_of({obs.see(src)}), out);
+  ASSERT_EQ(out.count, 1);
+  EXPECT_EQ(out.items[0].id, 1);
+  EXPECT_GT(out.items[0].activity, 0.9f);
+}
+
+TEST(tracker, follows_a_source_moving_at_30_degrees_per_second) {
+  const settings s = roman();
+  const double hop_s = s.hop_samples / s.sample_rate_hz;
+  tracker tr(s);
+  observer obs(4);
+  track_set out;
+  double worst_late = 0;
+  for (int f = 0; f < 120; ++f) {
+    const vec3 src{-60 + 30 * f * hop_s, 5, 2};
+    tr.process(set_of({obs.see(src)}), out);
+    ASSERT_LE(out.count, 1);
+    if (f >= 40) {
+      ASSERT_EQ(out.count, 1);
+      EXPECT_EQ(out.items[0].id, 1);
+      worst_late = std::max(worst_late, error_deg(out.items[0], src));
+    }
+  }
+  EXPECT_LT(worst_late, 5.0);
+  // Moving towards +y at about 2 m * 0.52 rad/s.
+  const vec3 v = out.items[0].velocity_m_s;
+  const vec3 tangent = from_spherical_deg(out.items[0].position.azimuth_deg + 90, 0, 1);
+  EXPECT_GT(dot(v, tangent), 0.5);
+}
+
+TEST(tracker, ignores_clutter_with_low_probabilities) {
+  tracker tr(roman());
+  observer obs(5);
+  track_set out;
+  std::set<std::int64_t> ids;
+  for (int f = 0; f < 400; ++f) {
+    tr.process(set_of({obs.clutter(), obs.clutter(), obs.clutter(), obs.clutter()}), out);
+    for (int i = 0; i < out.count; ++i) ids.insert(out.items[static_cast<std::size_t>(i)].id);
+  }
+  EXPECT_TRUE(ids.empty());
+  // A real source among the clutter: exactly one track.
+  for (int f = 0; f < 100; ++f) {
+    tr.process(set_of({obs.see({10, 20, 1}), obs.clutter(), obs.clutter(), obs.clutter()}), out);
+    for (int i = 0; i < out.count; ++i) ids.insert(out.items[static_cast<std::size_t>(i)].id);
+  }
+  EXPECT_EQ(ids.size(), 1u);
+  ASSERT_EQ(out.count, 1);
+  EXPECT_LT(error_deg(out.items[0], {10, 20, 1}), 2.0);
+}
+
+TEST(tracker, keeps_two_sources_apart_with_stable_ids) {
+  tracker tr(roman());
+  observer obs(6);
+  track_set out;
+  const vec3 a{30, 0, 1.5}, b{-40, 10, 2.5};
+  for (int f = 0; f < 200; ++f) {
+    // The louder source alternates, as with two talkers; the other is a secondary maximum or absent.
+    const bool a_first = (f / 7) % 2 == 0;
+    potential_source first = obs.see(a_first ? a : b), second = obs.see(a_first ? b : a, 0.8f);
+    second.novelty = 0.5f;
+    if (f % 5 == 4)
+      tr.process(set_of({first}), out);
+    else
+      tr.process(set_of({first, second}), out);
+  }
+  ASSERT_EQ(out.count, 2);
+  const track* t1 = find_track(out, 1);
+  const track* t2 = find_track(out, 2);
+  ASSERT_NE(t1, nullptr);
+  ASSERT_NE(t2, nullptr);
+  // Ids 1 and 2 only: each source kept its track.
+  const double e1a = error_deg(*t1, a), e1b = error_deg(*t1, b);
+  const double e2a = error_deg(*t2, a), e2b = error_deg(*t2, b);
+  EXPECT_LT(std::min(e1a + e2b, e1b + e2a), 4.0);
+}
+
+TEST(tracker, a_secondary_maximum_alone_does_not_start_a_track_without_novelty) {
+  tracker tr(roman());
+  observer obs(7);
+  track_set out;
+  for (int f = 0; f < 100; ++f) {
+    potential_source residue = obs.see({70, 0, 0.4}, 0.99f);
+    residue.novelty = 0.05f;  // what the suppression of a stronger source left
+    tr.process(set_of({obs.see({0, 0, 2}), residue}), out);
+  }
+  ASSERT_EQ(out.count, 1);
+  EXPECT_LT(error_deg(out.items[0], {0, 0, 2}), 2.0);
+}
+
+TEST(tracker, same_seed_repeats_exactly_and_another_seed_differs) {
+  settings s = roman();
+  auto run = [&](int seed) {
+    s.tracker.seed = seed;
+    tracker tr(s);
+    observer obs(8);
+    track_set out;
+    std::vector<double> trace;
+    for (int f = 0; f < 80; ++f) {
+      tr.process(set_of({obs.see({-20, 30, 0.8}), obs.see({120, 0, 3}, 0.9f)}), out);
+      for (int i = 0; i < out.count; ++i) {
+        trace.push_back(out.items[static_cast<std::size_t>(i)].position.position.x);
+        trace.push_back(out.items[static_cast<std::size_t>(i)].velocity_m_s.y);
+      }
+    }
+    return trace;
+  };
+  const auto a = run(11), b = run(11), c = run(12);
+  ASSERT_FALSE(a.empty());
+  EXPECT_EQ(a, b);
+  EXPECT_NE(a, c);
+}
+
+TEST(tracker, never_reuses_ids_and_holds_at_most_max_sources) {
+  settings s = roman();
+  s.tracker.max_sources = 3;
+  tracker tr(s);
+  observer obs(9);
+  track_set out;
+  std::set<std::int64_t> seen;
+  std::int64_t last_max = 0;
+  for (int round = 0; round < 4; ++round) {
+    const vec3 src{-150.0 + 70 * round, 0, 1.5};
+    for (int f = 0; f < 30; ++f) tr.process(set_of({obs.see(src)}), out);
+    ASSERT_EQ(out.count, 1);
+    EXPECT_GT(out.items[0].id, last_max);  // a new source gets a new id
+    last_max = out.items[0].id;
+    seen.insert(out.items[0].id);
+    for (int f = 0; f < 40; ++f) tr.process(set_of({}), out);  // gone
+    EXPECT_EQ(out.count, 0);
+  }
+  EXPECT_EQ(seen.size(), 4u);
+  // Five simultaneous sources, room for three.
+  for (int f = 0; f < 40; ++f) {
+    potential_set ps;
+    for (int k = 0; k < 5; ++k) ps.items[static_cast<std::size_t>(ps.count++)] = obs.see({-160.0 + 70 * k, 0, 1.5});
+    tr.process(ps, out);
+    EXPECT_LE(tr.num_tracks(), 3);
+  }
+  EXPECT_EQ(out.count, 3);
+}
+
+TEST(tracker, disabled_tracker_reports_nothing) {
+  settings s = roman();
+  s.tracker.enabled = false;
+  tracker tr(s);
+  observer obs(10);
+  track_set out;
+  for (int f = 0; f < 10; ++f) tr.process(set_of({obs.see({0, 0, 1})}), out);
+  EXPECT_EQ(out.count, 0);
+}
+
+namespace {
+
+/// Two white-noise point sources summed (independent signals), plus sensor noise.
+audio_frame two_sources(const settings& s, vec3 a, vec3 b, std::uint64_t seed) {
+  audio_frame fa = test::point_source_frame(s, a, seed, 40.0);
+  const audio_frame fb = test::point_source_frame(s, b, seed + 1000, 40.0);
+  for (std::size_t i = 0; i < fa.samples.size(); ++i) fa.samples[i] += fb.samples[i];
+  return fa;
+}
+
+}  // namespace
+
+TEST(potential, finds_two_simultaneous_sources_by_suppression) {
+  settings s = roman();
+  pipeline p(s);
+  const vec3 a = from_spherical_deg(30, 10, 1.5), b = from_spherical_deg(-60, 0, 2.0);
+  frame_result r;
+  p.process(two_sources(s, a, b, 21), r);
+  ASSERT_EQ(r.potential.count, 4);
+  const auto& q = r.potential.items;
+  const double e0 = std::min(angle_between_deg(q[0].position, a), angle_between_deg(q[0].position, b));
+  const double e1 = std::min(angle_between_deg(q[1].position, a), angle_between_deg(q[1].position, b));
+  EXPECT_LT(e0, 3.0);
+  EXPECT_LT(e1, 5.0);
+  EXPECT_GT(angle_between_deg(q[0].position, q[1].position), 60.0);  // one of each
+  EXPECT_GT(q[0].probability, 0.99f);
+  EXPECT_GT(q[1].probability, 0.9f);
+  EXPECT_GT(q[1].novelty, 0.5f);
+  EXPECT_LT(q[3].probability, 0.5f);  // nothing left
+  // The pipeline's own map is not touched by the search.
+  EXPECT_EQ(find_peak(p.energies()).index, r.grid_max_index);
+}
+
+TEST(potential, one_source_leaves_only_unlikely_secondary_maxima) {
+  settings s = roman();
+  pipeline p(s);
+  frame_result r;
+  p.process(test::point_source_frame(s, from_spherical_deg(-120, 20, 1.2), 22, 30.0), r);
+  ASSERT_EQ(r.potential.count, 4);
+  EXPECT_GT(r.potential.items[0].probability, 0.99f);
+  for (int q = 1; q < 4; ++q) EXPECT_LT(r.potential.items[static_cast<std::size_t>(q)].novelty, 0.5f) << q;
+}
+
+TEST(potential, time_domain_beamformer_falls_back_to_masking) {
+  settings s = roman();
+  s.domain = beam_domain::time;
+  s.recursion_depth = 2;  // the time-domain beamformer is slow
+  s.radii_m = {1.5};
+  pipeline p(s);
+  const vec3 a = from_spherical_deg(30, 10, 1.5), b = from_spherical_deg(-90, 0, 1.5);
+  frame_result r;
+  p.process(two_sources(s, a, b, 23), r);
+  ASSERT_EQ(r.potential.count, 4);
+  const auto& q = r.potential.items;
+  const double e0 = std::min(angle_between_deg(q[0].position, a), angle_between_deg(q[0].position, b));
+  const double e1 = std::min(angle_between_deg(q[1].position, a), angle_between_deg(q[1].position, b));
+  EXPECT_LT(e0, 6.0);
+  EXPECT_LT(e1, 6.0);
+  EXPECT_GT(angle_between_deg(q[0].position, q[1].position), 90.0);
+  // Each later maximum lies outside the masks of the earlier ones.
+  for (int i = 1; i < 4; ++i)
+    for (int j = 0; j < i; ++j)
+      EXPECT_GT(angle_between_deg(q[static_cast<std::size_t>(i)].position, q[static_cast<std::size_t>(j)].position),
+                potential_finder::mask_deg - 4.0);
+}
+
+TEST(pipeline_tracks, frame_lines_carry_the_tracks) {
+  settings s = roman();
+  pipeline p(s);
+  frame_result r;
+  const vec3 src = from_spherical_deg(-45, 5, 1.5);
+  for (int f = 0; f < 8; ++f) p.process(test::point_source_frame(s, src, 100 + static_cast<std::uint64_t>(f), 30.0), r);
+  ASSERT_EQ(r.tracks.count, 1);
+  const nlohmann::json j = frame_json(r, nullptr);
+  ASSERT_TRUE(j["tracks"].is_array());
+  ASSERT_EQ(j["tracks"].size(), 1u);
+  const auto& t = j["tracks"][0];
+  for (const char* key : {"id", "x", "y", "z", "azimuth", "elevation", "distance", "vx", "vy", "vz", "activity"})
+    EXPECT_TRUE(t.contains(key)) << key;
+  EXPECT_EQ(t["id"].get<int>(), 1);
+  EXPECT_NEAR(t["azimuth"].get<double>(), -45.0, 2.0);
+  EXPECT_GT(t["activity"].get<double>(), 0.9);
+
+  s.tracker.enabled = false;
+  pipeline off(s);
+  for (int f = 0; f < 8; ++f) off.process(test::point_source_frame(s, src, 100 + static_cast<std::uint64_t>(f), 30.0), r);
+  EXPECT_EQ(r.tracks.count, 0);
+  EXPECT_EQ(r.potential.count, 0);
+  EXPECT_TRUE(frame_json(r, nullptr)["tracks"].empty());
+}
+
+namespace {
+
+settings with_tracker_block(const std::string& block) {
+  const std::string text =
+      "jack{ max_number_of_channel: 4 sample_rate: 48000\n"
+      "  micro_1{ posx: 0.1 posy: 0 posz: 0 } micro_2{ posx: -0.1 posy: 0 posz: 0 }\n"
+      "  micro_3{ posx: 0 posy: 0.1 posz: 0 } micro_4{ posx: 0 posy: 0 posz: 0.1 } }\n"
+      "refinement_count{ refinement_distance_count: 1 refinement_distance_1{ refinement_distance: 1 } }\n" +
+      block + "\n";
+  return settings_from_tree(config::parse_text(text, "t.conf"), "t.conf");
+}
+
+std::string problems_of(const std::string& block) {
+  try {
+    with_tracker_block(block);
+  } catch (const input_error& e) {
+    std::string all;
+    for (const auto& d : e.problems()) all += d.to_string() + "\n";
+    return all;
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(tracker_config, defaults_values_and_round_trip) {
+  const settings d = with_tracker_block("");
+  EXPECT_TRUE(d.tracker.enabled);
+  EXPECT_EQ(d.tracker.potential_sources, 4);
+  EXPECT_EQ(d.tracker.particles, 500);
+  const settings s = with_tracker_block(
+      "tracker{ enabled: off potential_sources: 2 particles: 200 seed: 9 max_sources: 5 suppress_samples: 3\n"
+      " direction_sigma_deg: 4 inverse_distance_sigma: 1.5 new_source_prior: 0.2 confirm_frames: 4\n"
+      " remove_after_s: 0.3 resample_threshold: 0.6 }");
+  EXPECT_FALSE(s.tracker.enabled);
+  EXPECT_EQ(s.tracker.potential_sources, 2);
+  EXPECT_EQ(s.tracker.particles, 200);
+  EXPECT_EQ(s.tracker.seed, 9);
+  EXPECT_EQ(s.tracker.max_sources, 5);
+  EXPECT_DOUBLE_EQ(s.tracker.suppress_samples, 3.0);
+  EXPECT_DOUBLE_EQ(s.tracker.direction_sigma_deg, 4.0);
+  EXPECT_DOUBLE_EQ(s.tracker.inverse_distance_sigma, 1.5);
+  EXPECT_DOUBLE_EQ(s.tracker.new_source_prior, 0.2);
+  EXPECT_EQ(s.tracker.confirm_frames, 4);
+  EXPECT_DOUBLE_EQ(s.tracker.remove_after_s, 0.3);
+  EXPECT_DOUBLE_EQ(s.tracker.resample_threshold, 0.6);
+  // --print-config output reads back to the same tracker settings.
+  const settings back = settings_from_tree(config::parse_text(to_config_text(s), "p.conf"), "p.conf");
+  EXPECT_EQ(back.tracker.enabled, s.tracker.enabled);
+  EXPECT_EQ(back.tracker.particles, s.tracker.particles);
+  EXPECT_EQ(back.tracker.seed, s.tracker.seed);
+  EXPECT_DOUBLE_EQ(back.tracker.remove_after_s, s.tracker.remove_after_s);
+  EXPECT_DOUBLE_EQ(back.tracker.inverse_distance_sigma, s.tracker.inverse_distance_sigma);
+}
+
+TEST(tracker_config, every_bad_value_is_reported_with_its_key_path) {
+  const std::string all = problems_of(
+      "tracker{\n enabled: maybe\n particles: 5\n potential_sources: 9\n remove_after_s: -1\n"
+      " new_source_prior: 1\n partcles: 100\n}");
+  EXPECT_NE(all.find("tracker.enabled"), std::string::npos) << all;
+  EXPECT_NE(all.find("tracker.particles"), std::string::npos) << all;
+  EXPECT_NE(all.find("tracker.potential_sources"), std::string::npos) << all;
+  EXPECT_NE(all.find("tracker.remove_after_s"), std::string::npos) << all;
+  EXPECT_NE(all.find("tracker.new_source_prior"), std::string::npos) << all;
+  EXPECT_NE(all.find("did you mean 'particles'"), std::string::npos) << all;
+  EXPECT_NE(all.find("t.conf:7:"), std::string::npos) << all;  // file:line of particles: 5
+}
