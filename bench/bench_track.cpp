@@ -3,10 +3,13 @@
 // 4 tracked sources and 4 potential sources per frame (the target: within 0.5 ms per frame on one core),
 // at the default particle count and at others for scale; the same with nothing observed; and the potential-source
 // search (3 suppressions, map recomputations and refinements). Run: build/earshot_bench --benchmark_filter=track
-// (numbers go to docs/BENCHMARKS.md, "Tracker").
+// (numbers go to docs/BENCHMARKS.md, "Tracker"); and the whole pipeline on a frame with two sources, tracks and
+// potential sources included.
 #include <benchmark/benchmark.h>
 
+#include <cmath>
 #include <random>
+#include <vector>
 
 #include "earshot/beam/srp.hpp"
 #include "earshot/pipeline/pipeline.hpp"
@@ -81,8 +84,52 @@ void BM_tracker_4_sources_unobserved(benchmark::State& st) {
 }
 BENCHMARK(BM_tracker_4_sources_unobserved)->Unit(benchmark::kMicrosecond);
 
+/// One frame of two white-noise point sources (integer-sample delays, 1/r) and a little sensor noise.
+audio_frame two_source_frame(const settings& s, std::uint32_t seed) {
+  audio_frame f(s.num_channels, s.frame_samples);
+  const auto mics = s.mics_array_frame();
+  const vec3 src[2] = {from_spherical_deg(40, 10, 1.5), from_spherical_deg(-60, 0, 2.0)};
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> n;
+  const int pad = 512;
+  std::vector<float> sig[2];
+  for (auto& v : sig) {
+    v.resize(static_cast<std::size_t>(s.frame_samples + pad));
+    for (auto& x : v) x = n(rng);
+  }
+  for (int m = 0; m < s.num_channels; ++m)
+    for (int k = 0; k < 2; ++k) {
+      const double r = norm(src[k] - mics[static_cast<std::size_t>(m)]);
+      const int delay = static_cast<int>(std::lround(r / s.speed_of_sound_m_s * s.sample_rate_hz));
+      for (int i = 0; i < s.frame_samples; ++i)
+        f.channel(m)[i] += static_cast<float>(sig[k][static_cast<std::size_t>(i + pad - delay)] / r);
+    }
+  for (auto& v : f.samples) v += 0.05f * n(rng);
+  return f;
+}
+
+void BM_whole_chain_two_sources(benchmark::State& st) {
+  settings s = roman_conf();
+  // The same frames over and over would become the activity detector's floor (a steady sound) after a window.
+  s.activity_floor_window_s = 1e6;
+  pipeline p(s);
+  frame_result r;
+  std::vector<audio_frame> frames;
+  for (std::uint32_t k = 0; k < 8; ++k) frames.push_back(two_source_frame(s, k + 1));
+  for (int f = 0; f < 20; ++f) p.process(frames[static_cast<std::size_t>(f) % frames.size()], r);
+  std::size_t i = 0;
+  for (auto _ : st) {
+    p.process(frames[i++ % frames.size()], r);
+    benchmark::DoNotOptimize(r.tracks.count);
+  }
+  st.counters["tracks"] = r.tracks.count;
+  st.counters["potential_sources"] = r.potential.count;
+}
+BENCHMARK(BM_whole_chain_two_sources)->Unit(benchmark::kMicrosecond);
+
 void BM_potential_sources(benchmark::State& st) {
-  const settings s = roman_conf();
+  settings s = roman_conf();
+  s.activity_threshold_sigma = 1.0;  // every maximum counts: the search never stops early (its worst case)
   sphere_grid g(s.radii_m, s.recursion_depth);
   tdoa_table tdoa(g, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
   stft t(s.num_channels, s.frame_samples);

@@ -28,7 +28,9 @@ namespace {
 class hop_framer {
  public:
   hop_framer(int channels, int frame, int hop)
-      : channels_(channels), frame_(frame), hop_(hop),
+      : channels_(channels),
+        frame_(frame),
+        hop_(hop),
         window_(static_cast<std::size_t>(channels) * static_cast<std::size_t>(frame), 0.0f),
         pointers_(static_cast<std::size_t>(channels), nullptr) {}
 
@@ -42,8 +44,7 @@ class hop_framer {
     if (n == 0) return;
     last_time_us_ = time_us;
     if (position != expected_) {  // a gap: start again at the next grid point
-      for (int c = 0; c < channels_; ++c)
-        std::memmove(channel(c), channel(c) + have_, n * sizeof(float));
+      for (int c = 0; c < channels_; ++c) std::memmove(channel(c), channel(c) + have_, n * sizeof(float));
       have_ = 0;
       fresh_ = 0;
       gap_pending_ = true;
@@ -51,7 +52,8 @@ class hop_framer {
     }
     expected_ = position + static_cast<std::int64_t>(n);
     if (position < skip_until_) {  // only with an empty window: drop what comes before the grid point
-      const auto skip = static_cast<std::size_t>(std::min<std::int64_t>(static_cast<std::int64_t>(n), skip_until_ - position));
+      const auto skip =
+          static_cast<std::size_t>(std::min<std::int64_t>(static_cast<std::int64_t>(n), skip_until_ - position));
       for (int c = 0; c < channels_; ++c) std::memmove(channel(c), channel(c) + skip, (n - skip) * sizeof(float));
       n -= skip;
       position += static_cast<std::int64_t>(skip);
@@ -92,8 +94,7 @@ class hop_framer {
   }
   /// The last, zero-padded frame holding the samples no frame holds yet (at the end of a run).
   std::int64_t emit_padded(audio_frame& f) noexcept {
-    for (int c = 0; c < channels_; ++c)
-      std::fill(channel(c) + have_, channel(c) + frame_, 0.0f);
+    for (int c = 0; c < channels_; ++c) std::fill(channel(c) + have_, channel(c) + frame_, 0.0f);
     fill(f, true);
     have_ = 0;
     fresh_ = 0;
@@ -194,8 +195,7 @@ class ring_reader {
       throw runtime_failure(std::string("resampler failed: ") + src_strerror(err));
     const auto used = static_cast<std::size_t>(d.input_frames_used);
     const auto ch = static_cast<std::size_t>(channels_);
-    if (used < in_count_)
-      std::memmove(in_.data(), in_.data() + used * ch, (in_count_ - used) * ch * sizeof(float));
+    if (used < in_count_) std::memmove(in_.data(), in_.data() + used * ch, (in_count_ - used) * ch * sizeof(float));
     in_count_ -= used;
     out_count_ = static_cast<std::size_t>(d.output_frames_gen);
     out_pos_ = 0;
@@ -261,9 +261,9 @@ jack_run_summary run_jack(const settings& s, const jack_options& jo, line_writer
     if (o.on_notice) o.on_notice(m);
   };
   notice("JACK client " + source.client_name() + " at " + std::to_string(static_cast<long>(source.sample_rate_hz())) +
-         " Hz, " + std::to_string(source.period_frames()) + " frames per period; inputs " + source.client_name() +
-         ":" + s.input_port_names.front() + " ... " + s.input_port_names.back() + ", pass-through " +
-         source.client_name() + ":" + s.output_port_names.front() + " ... " + s.output_port_names.back() + " (" +
+         " Hz, " + std::to_string(source.period_frames()) + " frames per period; inputs " + source.client_name() + ":" +
+         s.input_port_names.front() + " ... " + s.input_port_names.back() + ", pass-through " + source.client_name() +
+         ":" + s.output_port_names.front() + " ... " + s.output_port_names.back() + " (" +
          (s.passthrough_filtered ? "band-passed" : "bit-exact") + ")");
   for (const auto& c : source.connections()) notice("connected " + c.from + " -> " + c.to);
   ring_reader reader(source.path().ring(), source.sample_rate_hz(), s.sample_rate_hz);
@@ -280,9 +280,10 @@ jack_run_summary run_jack(const settings& s, const jack_options& jo, line_writer
   const spsc_ring& ring = source.path().ring();
 
   auto stats_line = [&](bool final) {
-    // captured first: the producer publishes it after the counts it covers.
-    const auto captured = static_cast<std::int64_t>(ring.captured_frames());
+    // dropped first: the captured count read after it covers every drop counted (spsc_ring.hpp), so buffered
+    // below is never negative and captured = processed + dropped + buffered holds in every line.
     const auto dropped = static_cast<std::int64_t>(ring.dropped_frames());
+    const auto captured = static_cast<std::int64_t>(ring.captured_frames());
     const auto processed = static_cast<std::int64_t>(ring.popped_frames());
     const double wall = started ? std::chrono::duration<double>(clock::now() - start).count() : 0.0;
     const double rate = source.sample_rate_hz();
@@ -293,7 +294,7 @@ jack_run_summary run_jack(const settings& s, const jack_options& jo, line_writer
                         {"captured_samples", captured},
                         {"processed_samples", processed},
                         {"dropped_samples", dropped},
-                        {"buffered_samples", std::max<std::int64_t>(0, captured - processed - dropped)},
+                        {"buffered_samples", captured - processed - dropped},
                         {"lost_samples", source.path().lost_frames()},
                         {"xruns", source.path().xruns()},
                         {"gap_frames", gap_frames},
@@ -346,7 +347,8 @@ jack_run_summary run_jack(const settings& s, const jack_options& jo, line_writer
       started = true;
       start = clock::now();
       stats_line(false);  // capture runs: rate, period and the start frame time, for other clients
-      next_stats = start + std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(o.stats_interval_s));
+      next_stats =
+          start + std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(o.stats_interval_s));
     }
     bool worked = false;
     while (reader.step(framer)) {

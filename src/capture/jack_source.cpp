@@ -199,8 +199,9 @@ jack_source::jack_source(const settings& s, const jack_options& o) : impl_(std::
   }
   const auto n = static_cast<std::size_t>(s.num_channels);
   if (s.input_port_names.size() != n || s.output_port_names.size() != n)
-    throw input_error(diagnostic{s.source_file, 0, 0, "jack_ports", "", "one input and one output port name per "
-                                                                         "microphone are needed"});
+    throw input_error(diagnostic{s.source_file, 0, 0, "jack_ports", "",
+                                 "one input and one output port name per "
+                                 "microphone are needed"});
   for (std::size_t c = 0; c < n; ++c) {
     jack_port_t* in =
         jack_port_register(m.client, s.input_port_names[c].c_str(), JACK_DEFAULT_AUDIO_TYPE, JackPortIsInput, 0);
@@ -242,18 +243,19 @@ jack_source::jack_source(const settings& s, const jack_options& o) : impl_(std::
   } else {
     std::vector<diagnostic> problems;
     if (sources.size() > n)
-      problems.push_back(diagnostic{"--connect", 0, 0, "", o.connect,
-                                    std::to_string(sources.size()) + " ports given for " + std::to_string(n) +
-                                        " inputs"});
+      problems.push_back(
+          diagnostic{"--connect", 0, 0, "", o.connect,
+                     std::to_string(sources.size()) + " ports given for " + std::to_string(n) + " inputs"});
     for (const auto& p : sources) {
       jack_port_t* port = jack_port_by_name(m.client, p.c_str());
       if (port == nullptr)
-        problems.push_back(diagnostic{"--connect", 0, 0, "", p,
-                                      "no such port on " + server_label(o.server_name) +
-                                          " (`earshot ports` lists the capture ports)"});
+        problems.push_back(diagnostic{
+            "--connect", 0, 0, "", p,
+            "no such port on " + server_label(o.server_name) + " (`earshot ports` lists the capture ports)"});
       else if ((jack_port_flags(port) & JackPortIsOutput) == 0)
-        problems.push_back(diagnostic{"--connect", 0, 0, "", p, "is an input port; earshot records from output "
-                                                                "(capture) ports"});
+        problems.push_back(diagnostic{"--connect", 0, 0, "", p,
+                                      "is an input port; earshot records from output "
+                                      "(capture) ports"});
     }
     if (!problems.empty()) throw input_error(std::move(problems));
   }
@@ -274,9 +276,7 @@ const std::string& jack_source::client_name() const noexcept { return impl_->nam
 const std::vector<jack_connection>& jack_source::connections() const noexcept { return impl_->connections; }
 bool jack_source::server_gone() const noexcept { return impl_->gone.load(std::memory_order_acquire); }
 bool jack_source::started() const noexcept { return impl_->started.load(std::memory_order_acquire); }
-std::uint32_t jack_source::start_frame_time() const noexcept {
-  return impl_->start_ft.load(std::memory_order_relaxed);
-}
+std::uint32_t jack_source::start_frame_time() const noexcept { return impl_->start_ft.load(std::memory_order_relaxed); }
 std::int64_t jack_source::now_us() const noexcept { return static_cast<std::int64_t>(jack_get_time()); }
 
 void jack_source::stop() noexcept {
@@ -292,7 +292,8 @@ std::vector<std::string> list_capture_ports(const std::string& server_name) {
     const block_stop_signals masked;
     c = open_client("earshot-ports", server_name);
   }
-  std::vector<std::string> ports = take_port_list(jack_get_ports(c, nullptr, JACK_DEFAULT_AUDIO_TYPE, JackPortIsOutput));
+  std::vector<std::string> ports =
+      take_port_list(jack_get_ports(c, nullptr, JACK_DEFAULT_AUDIO_TYPE, JackPortIsOutput));
   jack_client_close(c);
   return ports;
 }

@@ -91,8 +91,7 @@ void iir_bandpass::reset() noexcept {
 double iir_bandpass::magnitude_at(double freq_hz) const noexcept {
   const std::complex<double> z1 = std::polar(1.0, -2.0 * std::numbers::pi * freq_hz / sample_rate_hz_);  // z^-1
   std::complex<double> h = 1.0;
-  for (const biquad& b : sections_)
-    h *= (b.b0 + b.b1 * z1 + b.b2 * z1 * z1) / (1.0 + b.a1 * z1 + b.a2 * z1 * z1);
+  for (const biquad& b : sections_) h *= (b.b0 + b.b1 * z1 + b.b2 * z1 * z1) / (1.0 + b.a1 * z1 + b.a2 * z1 * z1);
   return std::abs(h);
 }
 

@@ -40,7 +40,11 @@ struct search {
 
 std::vector<int> best_assignment(const std::vector<std::vector<double>>& cost, std::size_t num_cols,
                                  double unassigned) {
-  search s{cost, num_cols, unassigned, std::vector<int>(cost.size(), -1), std::vector<int>(cost.size(), -1),
+  search s{cost,
+           num_cols,
+           unassigned,
+           std::vector<int>(cost.size(), -1),
+           std::vector<int>(cost.size(), -1),
            std::vector<char>(num_cols, 0)};
   s.run(0, 0.0);
   return s.best;

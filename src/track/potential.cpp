@@ -15,9 +15,14 @@ float source_probability(float snr, float threshold) noexcept {
 }
 
 potential_finder::potential_finder(const settings& s, const sphere_grid& grid)
-    : grid_(grid), refiner_(s, grid), count_(std::clamp(s.tracker.potential_sources, 1, max_potential_sources)),
-      suppress_samples_(static_cast<float>(s.tracker.suppress_samples)), threshold_(s.activity_threshold_sigma),
-      floor_ratio_(s.activity_floor_ratio), scratch_(grid.num_points()), masked_(grid.points_per_sphere(), 0) {}
+    : grid_(grid),
+      refiner_(s, grid),
+      count_(std::clamp(s.tracker.potential_sources, 1, max_potential_sources)),
+      suppress_samples_(static_cast<float>(s.tracker.suppress_samples)),
+      threshold_(s.activity_threshold_sigma),
+      floor_ratio_(s.activity_floor_ratio),
+      scratch_(grid.num_points()),
+      masked_(grid.points_per_sphere(), 0) {}
 
 void potential_finder::process(srp_beamformer& beam, const energy_map& map, const refined_peak& first,
                                const activity_result& activity, potential_set& out) noexcept {

@@ -21,7 +21,7 @@ constexpr std::uint8_t kind_pattern[5] = {0, 1, 1, 2, 2};
 // wide one keeps observations that the suppression of a stronger source has pulled aside. Later maxima get
 // secondary_spread times sigma for the narrow one.
 constexpr float uniform_share = 1e-3f;
-constexpr float wide_ratio = 1.0f / 16.0f;       // kappa of the wide component over the narrow one's
+constexpr float wide_ratio = 1.0f / 16.0f;  // kappa of the wide component over the narrow one's
 constexpr float narrow_share = 0.8f;
 constexpr float wide_share = 0.2f * wide_ratio;  // the wide density's peak is 1/16 of the narrow one's
 constexpr float secondary_spread = 2.0f;
@@ -32,7 +32,7 @@ constexpr double prune = 1e-7;            // association options below this shar
 // talker's pause between phrases (up to about 0.8 s) does not make the next phrase look like a new source.
 constexpr double p0 = 0.75;
 constexpr float max_existence = 0.95f;
-constexpr float activity_stay = 0.9f;     // P(A^t | A^{t-1}) = P(not A^t | not A^{t-1})
+constexpr float activity_stay = 0.9f;  // P(A^t | A^{t-1}) = P(not A^t | not A^{t-1})
 constexpr double new_track_threshold = 0.5;
 constexpr float tentative_drop = 0.25f;
 constexpr float remove_level = 0.5f;
@@ -40,11 +40,15 @@ constexpr float remove_level = 0.5f;
 }  // namespace
 
 tracker::tracker(const settings& s)
-    : n_(s.tracker.particles), q_max_(std::clamp(s.tracker.potential_sources, 1, max_potential_sources)),
+    : n_(s.tracker.particles),
+      q_max_(std::clamp(s.tracker.potential_sources, 1, max_potential_sources)),
       max_sources_(s.tracker.enabled ? std::clamp(s.tracker.max_sources, 1, max_tracks) : 0),
-      dt_(s.hop_samples / s.sample_rate_hz), new_prior_(s.tracker.new_source_prior),
-      confirm_frames_(std::max(1, s.tracker.confirm_frames)), remove_after_s_(s.tracker.remove_after_s),
-      resample_threshold_(s.tracker.resample_threshold), rng_(static_cast<std::uint64_t>(s.tracker.seed)) {
+      dt_(s.hop_samples / s.sample_rate_hz),
+      new_prior_(s.tracker.new_source_prior),
+      confirm_frames_(std::max(1, s.tracker.confirm_frames)),
+      remove_after_s_(s.tracker.remove_after_s),
+      resample_threshold_(s.tracker.resample_threshold),
+      rng_(static_cast<std::uint64_t>(s.tracker.seed)) {
   r_min_ = s.radii_m.empty() ? 0.3 : *std::min_element(s.radii_m.begin(), s.radii_m.end());
   r_max_ = s.radii_m.empty() ? 10.0 : *std::max_element(s.radii_m.begin(), s.radii_m.end());
   if (r_max_ <= r_min_) r_max_ = r_min_ * 1.5;
@@ -61,8 +65,8 @@ tracker::tracker(const settings& s)
   // Peak of the model's density over the uniform density (1 / (4 pi) per steradian, uniform in 1/r).
   const double vmf_peak = kappa / (2.0 * std::numbers::pi * -std::expm1(-2.0 * kappa));
   const double rho_peak = 1.0 / (std::sqrt(2.0 * std::numbers::pi) * sigma_rho);
-  peak_density_ = static_cast<float>((1.0 - uniform_share) * vmf_peak * rho_peak * 4.0 * std::numbers::pi *
-                                     (rho_max_ - rho_min_));
+  peak_density_ =
+      static_cast<float>((1.0 - uniform_share) * vmf_peak * rho_peak * 4.0 * std::numbers::pi * (rho_max_ - rho_min_));
   for (int k = 0; k < 3; ++k) {
     const double a = std::exp(-kind_alpha[k] * dt_);
     a_[static_cast<std::size_t>(k)] = static_cast<float>(a);
@@ -351,7 +355,8 @@ void tracker::process(const potential_set& obs, track_set& out) noexcept {
   num_obs_ = 0;
   const int count = std::min(obs.count, q_max_);
   for (int q = 0; q < count; ++q)
-    if (obs.items[static_cast<std::size_t>(q)].probability >= min_probability) obs_index_[static_cast<std::size_t>(num_obs_++)] = q;
+    if (obs.items[static_cast<std::size_t>(q)].probability >= min_probability)
+      obs_index_[static_cast<std::size_t>(num_obs_++)] = q;
 
   for (auto& f : filters_) {
     if (!f.used) continue;

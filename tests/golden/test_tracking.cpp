@@ -49,7 +49,8 @@ std::vector<frame_tracks> read_frames(const std::string& path) {
     frame_tracks f;
     f.t = j["t"].get<double>();
     for (const auto& k : j["tracks"])
-      f.tracks.emplace_back(k["id"].get<long long>(), vec3{k["x"].get<double>(), k["y"].get<double>(), k["z"].get<double>()});
+      f.tracks.emplace_back(k["id"].get<long long>(),
+                            vec3{k["x"].get<double>(), k["y"].get<double>(), k["z"].get<double>()});
     out.push_back(std::move(f));
   }
   return out;
@@ -217,9 +218,9 @@ TEST(tracking, runs_repeat_exactly_with_the_same_seed) {
   test::simulate_run_eval(dir, paper_only, fixed_speech_pair(-120, 0, 1.2, 150, 20, 2.0, 9));
   const std::string e = test::earshot_cmd();
   std::string out;
-  ASSERT_EQ(test::run_command(e + " run --config " + paper_only + " --input " + dir + "/in.wav --output " + dir +
-                                  "/again.jsonl 2>&1",
-                              &out),
+  ASSERT_EQ(test::run_command(
+                e + " run --config " + paper_only + " --input " + dir + "/in.wav --output " + dir + "/again.jsonl 2>&1",
+                &out),
             0)
       << out;
   std::ifstream base(paper_only);

@@ -127,9 +127,8 @@ class jack_server {
 
  private:
   bool start() {
-    proc_ = std::make_unique<child>("jackd --no-realtime -p 128 -n " + name_ + " -d dummy -r " +
-                                    std::to_string(rate_) + " -p " + std::to_string(period_) + " -C 6 -P 6 >" +
-                                    log_.string() + " 2>&1");
+    proc_ = std::make_unique<child>("jackd --no-realtime -p 128 -n " + name_ + " -d dummy -r " + std::to_string(rate_) +
+                                    " -p " + std::to_string(period_) + " -C 6 -P 6 >" + log_.string() + " 2>&1");
     const auto deadline = clock_type::now() + std::chrono::seconds(20);
     while (clock_type::now() < deadline && proc_->running()) {
       if (test::run_command("jack_lsp -s " + name_ + " >/dev/null 2>&1") == 0) return true;
@@ -213,9 +212,9 @@ const std::string& scene_audio(int seconds = 4) {
   if (const auto it = made.find(seconds); it != made.end()) return it->second;
   const std::string dir = test::temp_dir("jack-audio-" + std::to_string(seconds));
   const std::vector<vec3> positions = {{45, 10, 1.5}, {150, 0, 2.0}, {-100, 20, 1.0}, {-30, -10, 2.0}};
-  test::write_file(dir + "/scene.scene",
-                   test::hopping_scene("white", std::vector<vec3>(positions.begin(), positions.begin() + seconds),
-                                       1.0, 30.0, 3));
+  test::write_file(
+      dir + "/scene.scene",
+      test::hopping_scene("white", std::vector<vec3>(positions.begin(), positions.begin() + seconds), 1.0, 30.0, 3));
   std::string out;
   const int rc = test::run_command(test::earshot_cmd() + " simulate --config " + roman + " --scene " + dir +
                                        "/scene.scene --output " + dir + "/in.wav --truth " + dir + "/truth.json 2>&1",
@@ -237,7 +236,8 @@ std::string earshot_jack(const jack_server& srv, const std::string& dir, const s
 }
 
 // Runs the player to the end; returns its JSON summary (null when it failed).
-nlohmann::json play(const jack_server& srv, const std::string& wav, const std::string& args, std::string* raw = nullptr) {
+nlohmann::json play(const jack_server& srv, const std::string& wav, const std::string& args,
+                    std::string* raw = nullptr) {
   std::string out;
   const int rc = test::run_command("timeout 60 " + std::string(EARSHOT_JACK_PLAYER) + " --server " + srv.name() +
                                        " --play " + wav + " --to earshot:in_ --timeout-s 40 " + args + " 2>&1",
@@ -314,8 +314,9 @@ TEST(jack, live_frames_agree_with_the_file_run) {
   ASSERT_FALSE(first.is_null()) << read_text(dir + "/err.txt");
   EXPECT_EQ(first["server_sample_rate"], 48000);
   EXPECT_EQ(first["period_frames"], 512);
-  const nlohmann::json p = play(srv, wav, "--align-frame " + std::to_string(first["start_frame_time"].get<std::uint32_t>()) +
-                                              " --align-step 2400");
+  const nlohmann::json p =
+      play(srv, wav,
+           "--align-frame " + std::to_string(first["start_frame_time"].get<std::uint32_t>()) + " --align-step 2400");
   ASSERT_FALSE(p.is_null());
   earshot.signal(SIGINT);
   ASSERT_EQ(earshot.wait(20.0), 0) << read_text(dir + "/err.txt");
@@ -323,7 +324,8 @@ TEST(jack, live_frames_agree_with_the_file_run) {
   const auto final_stats = of_type(json_lines(dir + "/live.jsonl"), "stats").back();
   std::printf("[ jack     ] latency p50 %.2f ms, p99 %.2f ms, max %.2f ms over %lld frames; %lld xruns, %lld dropped\n",
               final_stats["latency_ms_p50"].get<double>(), final_stats["latency_ms_p99"].get<double>(),
-              final_stats["latency_ms_max"].get<double>(), static_cast<long long>(final_stats["frames"].get<std::int64_t>()),
+              final_stats["latency_ms_max"].get<double>(),
+              static_cast<long long>(final_stats["frames"].get<std::int64_t>()),
               static_cast<long long>(final_stats["xruns"].get<std::int64_t>()),
               static_cast<long long>(final_stats["dropped_samples"].get<std::int64_t>()));
 
@@ -359,9 +361,10 @@ TEST(jack, live_frames_agree_with_the_file_run) {
     }
   }
   const double share = static_cast<double>(best_agree) / static_cast<double>(file.size());
-  std::printf("[ jack     ] offset measured %lld (predicted %lld), peaks agree in %zu of %zu frames (%.1f%%), %lld gaps\n",
-              static_cast<long long>(best), static_cast<long long>(predicted), best_agree, file.size(), 100 * share,
-              static_cast<long long>(gaps));
+  std::printf(
+      "[ jack     ] offset measured %lld (predicted %lld), peaks agree in %zu of %zu frames (%.1f%%), %lld gaps\n",
+      static_cast<long long>(best), static_cast<long long>(predicted), best_agree, file.size(), 100 * share,
+      static_cast<long long>(gaps));
   EXPECT_GE(share, 0.95);
   EXPECT_EQ(best, predicted);
   // Aligned exactly, frame k + j holds the samples of file frame j: t differs by the constant k * hop.
@@ -370,6 +373,24 @@ TEST(jack, live_frames_agree_with_the_file_run) {
     if (it != live.end()) {
       EXPECT_NEAR(it->second["t"].get<double>() - file[j]["t"].get<double>(), 0.05 * static_cast<double>(best), 1e-3);
     }
+  }
+}
+
+// Checks a recording of the pass-through: bit-exact and complete. Only if the server reported xruns while the
+// player ran (the non-realtime dummy server on a loaded machine), JACK may skip a cycle or run one without the
+// player's fresh output: then at most two periods per xrun may be missing or differ.
+void expect_recording_matches(const nlohmann::json& p) {
+  const std::int64_t expected = 6 * p["played"].get<std::int64_t>();
+  const std::int64_t missing = expected - p["recorded"].get<std::int64_t>();
+  const std::int64_t wrong = p["mismatched"].get<std::int64_t>();
+  const std::int64_t xruns = p["xruns"].get<std::int64_t>();
+  if (xruns == 0) {
+    EXPECT_EQ(missing, 0);
+    EXPECT_EQ(wrong, 0) << "first mismatch at sample " << p["first_mismatch"];
+  } else {
+    std::printf("[ jack     ] %lld xruns during playback: %lld samples missing, %lld differ\n",
+                static_cast<long long>(xruns), static_cast<long long>(missing), static_cast<long long>(wrong));
+    EXPECT_LE(missing + wrong, xruns * 2 * 6 * p["period"].get<std::int64_t>());
   }
 }
 
@@ -384,8 +405,7 @@ TEST(jack, passthrough_ports_are_bit_exact) {
   std::string raw;
   const nlohmann::json p = play(srv, scene_audio(2), "--record-from earshot:out_", &raw);
   ASSERT_FALSE(p.is_null()) << raw;
-  EXPECT_EQ(p["recorded"].get<std::int64_t>(), 6 * p["played"].get<std::int64_t>());
-  EXPECT_EQ(p["mismatched"], 0) << "first mismatch at sample " << p["first_mismatch"];
+  expect_recording_matches(p);
   earshot.signal(SIGTERM);
   EXPECT_EQ(earshot.wait(20.0), 0);
   expect_whole_output(dir + "/live.jsonl", "interrupted");
@@ -407,7 +427,8 @@ TEST(jack, filtered_passthrough_equals_the_band_pass) {
   auto planar = read_wav(scene_audio(2));
   ASSERT_EQ(planar.size(), 6u);
   iir_bandpass bp(s.band_low_hz, s.band_high_hz, s.sample_rate_hz, 6);
-  for (std::size_t c = 0; c < 6; ++c) bp.process(static_cast<int>(c), planar[c].data(), planar[c].data(), planar[c].size());
+  for (std::size_t c = 0; c < 6; ++c)
+    bp.process(static_cast<int>(c), planar[c].data(), planar[c].data(), planar[c].size());
   write_wav(dir + "/expect.wav", planar, 48000);
 
   child earshot(earshot_jack(srv, dir, "--config " + dir + "/filtered.conf"));
@@ -416,8 +437,7 @@ TEST(jack, filtered_passthrough_equals_the_band_pass) {
   const nlohmann::json p =
       play(srv, scene_audio(2), "--record-from earshot:out_ --expect " + dir + "/expect.wav", &raw);
   ASSERT_FALSE(p.is_null()) << raw;
-  EXPECT_EQ(p["recorded"].get<std::int64_t>(), 6 * p["played"].get<std::int64_t>());
-  EXPECT_EQ(p["mismatched"], 0) << "first mismatch at sample " << p["first_mismatch"];
+  expect_recording_matches(p);
   earshot.signal(SIGINT);
   EXPECT_EQ(earshot.wait(20.0), 0);
 }
@@ -504,9 +524,9 @@ TEST(jack, slow_processing_drops_samples_at_the_ring) {
   // The callback never waited for the slow consumer: every period was captured, at JACK's pace.
   for (const auto& s : stats) {  // mid-run the two counters are read a moment apart: one period may separate them
     EXPECT_NEAR(s["captured_samples"].get<double>(), s["periods"].get<double>() * 512, s["final"] == true ? 0 : 512);
-    EXPECT_EQ(s["captured_samples"].get<std::int64_t>(),
-              s["processed_samples"].get<std::int64_t>() + s["dropped_samples"].get<std::int64_t>() +
-                  s["buffered_samples"].get<std::int64_t>());
+    EXPECT_EQ(s["captured_samples"].get<std::int64_t>(), s["processed_samples"].get<std::int64_t>() +
+                                                             s["dropped_samples"].get<std::int64_t>() +
+                                                             s["buffered_samples"].get<std::int64_t>());
   }
   const auto& mid = stats[stats.size() - 2];  // the last stats line written while capturing
   EXPECT_GT(mid["audio_seconds"].get<double>(), 0.7 * mid["wall_seconds"].get<double>() - 0.1);

@@ -115,7 +115,8 @@ void check_capture_path(bool filtered) {
     }
     {
       allocation_guard g;  // warm-up: the first 10 periods are not counted
-      path.process(in_ptrs.data(), out_ptrs.data(), period, static_cast<std::int64_t>(k) * 600, k);  // lost: 88 per period
+      path.process(in_ptrs.data(), out_ptrs.data(), period, static_cast<std::int64_t>(k) * 600,
+                   k);                                         // lost: 88 per period
       if (k % 5 == 0) path.ring().pop(pop_ptrs.data(), 1024);  // a slow consumer: the ring fills and drops
       if (k >= 10) allocated += g.count();
     }

@@ -65,7 +65,7 @@ TEST(rt, ring_drops_whole_blocks_when_full_and_pop_stops_at_the_gap) {
   EXPECT_EQ(r.last.position, 3);
   EXPECT_EQ(r.last.time_us, 100);
   EXPECT_TRUE(ring.push(block_b, 6, 12, 300));  // 12..17: fits now, wraps around the end of the storage
-  r = ring.pop(dst, 16);                    // 4, 5, then the jump to 12: stops before it
+  r = ring.pop(dst, 16);                        // 4, 5, then the jump to 12: stops before it
   EXPECT_EQ(r.frames, 2u);
   EXPECT_EQ(r.last.position, 5);
   r = ring.pop(dst, 16);

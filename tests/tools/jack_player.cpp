@@ -6,8 +6,9 @@
 // bits in the same period. The graph runs player -> earshot -> recorder, so all three see one cycle.
 // --align-frame T --align-step H starts playback at a frame time T + k * H (k the smallest that leaves --lead-ms),
 // so a client whose capture position 0 is at frame time T sees the file start exactly on a hop.
-// Prints one JSON object on stdout: start_frame, align_offset, played, recorded, compared, mismatched,
-// first_mismatch. Exit 0 when it ran (whatever matched), 1 on setup failures or the timeout.
+// Prints one JSON object on stdout: start_frame, align_offset, played, recorded (samples, all channels),
+// mismatched, first_mismatch, channels, xruns (seen by the player while it ran), period. Exit 0 when it ran (whatever
+// matched), 1 on setup failures or the timeout.
 #include <jack/jack.h>
 #include <signal.h>
 #include <sndfile.h>
@@ -27,7 +28,7 @@ namespace {
 
 struct state {
   int channels = 0;
-  std::int64_t length = 0;             // samples per channel to play
+  std::int64_t length = 0;                 // samples per channel to play
   std::vector<std::vector<float>> play;    // planar
   std::vector<std::vector<float>> expect;  // planar, what the recorder should see
   std::vector<std::vector<float>> got;     // planar, recorded
@@ -77,6 +78,11 @@ int record_cb(jack_nframes_t n, void*) {
 }
 
 void on_shutdown(void*) { g.shutdown.store(true); }
+std::atomic<long> xruns{0};
+int on_xrun(void*) {
+  xruns.fetch_add(1);
+  return 0;
+}
 
 // SIGINT/SIGTERM: stop early, but close the clients properly (a client that dies unclosed slows jackd's exit).
 std::atomic<bool> stop_requested{false};
@@ -117,17 +123,28 @@ int main(int argc, char** argv) {
   double timeout_s = 30;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], v = argv[i + 1];
-    if (k == "--server") server = v;
-    else if (k == "--play") play_path = v;
-    else if (k == "--expect") expect_path = v;
-    else if (k == "--to") to = v;
-    else if (k == "--record-from") from = v;
-    else if (k == "--align-frame") align_frame = std::atol(v.c_str());
-    else if (k == "--align-step") align_step = std::atol(v.c_str());
-    else if (k == "--lead-ms") lead_ms = std::atol(v.c_str());
-    else if (k == "--tail-ms") tail_ms = std::atol(v.c_str());
-    else if (k == "--timeout-s") timeout_s = std::atof(v.c_str());
-    else return fail("unknown option " + k);
+    if (k == "--server")
+      server = v;
+    else if (k == "--play")
+      play_path = v;
+    else if (k == "--expect")
+      expect_path = v;
+    else if (k == "--to")
+      to = v;
+    else if (k == "--record-from")
+      from = v;
+    else if (k == "--align-frame")
+      align_frame = std::atol(v.c_str());
+    else if (k == "--align-step")
+      align_step = std::atol(v.c_str());
+    else if (k == "--lead-ms")
+      lead_ms = std::atol(v.c_str());
+    else if (k == "--tail-ms")
+      tail_ms = std::atol(v.c_str());
+    else if (k == "--timeout-s")
+      timeout_s = std::atof(v.c_str());
+    else
+      return fail("unknown option " + k);
   }
   if (server.empty() || play_path.empty() || to.empty()) return fail("need --server, --play and --to");
   if (!read_wav(play_path, g.play, g.channels)) return fail("cannot read " + play_path);
@@ -148,6 +165,7 @@ int main(int argc, char** argv) {
     g.outs.push_back(jack_port_register(g.player, ("out_" + std::to_string(c + 1)).c_str(), JACK_DEFAULT_AUDIO_TYPE,
                                         JackPortIsOutput, 0));
   jack_set_process_callback(g.player, play_cb, nullptr);
+  jack_set_xrun_callback(g.player, on_xrun, nullptr);
   jack_on_shutdown(g.player, on_shutdown, nullptr);
   if (!from.empty()) {
     g.recorder = open("recorder_" + suffix, server);
@@ -175,11 +193,14 @@ int main(int argc, char** argv) {
   }
   // Start after every connection exists (the recipe: wait 200 ms), on the alignment grid when asked.
   const jack_nframes_t rate = jack_get_sample_rate(g.player);
-  std::uint32_t start = jack_frame_time(g.player) + static_cast<std::uint32_t>(lead_ms * static_cast<long>(rate) / 1000);
+  const jack_nframes_t period = jack_get_buffer_size(g.player);
+  std::uint32_t start =
+      jack_frame_time(g.player) + static_cast<std::uint32_t>(lead_ms * static_cast<long>(rate) / 1000);
   if (align_frame >= 0 && align_step > 0) {
     const auto base = static_cast<std::uint32_t>(align_frame);
     const std::uint32_t since = start - base;
-    const std::uint32_t k = (since + static_cast<std::uint32_t>(align_step) - 1) / static_cast<std::uint32_t>(align_step);
+    const std::uint32_t k =
+        (since + static_cast<std::uint32_t>(align_step) - 1) / static_cast<std::uint32_t>(align_step);
     start = base + k * static_cast<std::uint32_t>(align_step);
   }
   g.start.store(start, std::memory_order_relaxed);
@@ -220,9 +241,9 @@ int main(int argc, char** argv) {
     }
   std::printf(
       "{\"start_frame\":%u,\"align_offset\":%ld,\"played\":%lld,\"recorded\":%lld,\"mismatched\":%lld,"
-      "\"first_mismatch\":%lld,\"channels\":%d}\n",
+      "\"first_mismatch\":%lld,\"channels\":%d,\"xruns\":%ld,\"period\":%u}\n",
       start, align_frame >= 0 ? static_cast<long>(start - static_cast<std::uint32_t>(align_frame)) : -1L,
       static_cast<long long>(g.length), static_cast<long long>(recorded), static_cast<long long>(mismatched),
-      static_cast<long long>(first_mismatch), g.channels);
+      static_cast<long long>(first_mismatch), g.channels, xruns.load(), period);
   return 0;
 }

@@ -27,7 +27,8 @@ struct trk {
 
 std::string frame(double t, const std::vector<trk>& tracks) {
   json jt = json::array();
-  for (const auto& k : tracks) jt.push_back(json{{"id", k.id}, {"azimuth", k.az}, {"elevation", k.el}, {"distance", 2}});
+  for (const auto& k : tracks)
+    jt.push_back(json{{"id", k.id}, {"azimuth", k.az}, {"elevation", k.el}, {"distance", 2}});
   return json{{"type", "frame"}, {"t", t}, {"active", !tracks.empty()}, {"estimate", nullptr}, {"tracks", jt}}.dump() +
          "\n";
 }
@@ -124,7 +125,7 @@ TEST(eval_tracks, crossing_tracks_keep_their_sources) {
   std::string lines;
   for (int i = 0; i < 20; ++i) {
     const double t = 0.05 + 0.1 * i;
-    const double az = -10 + 10 * t;  // source 1's azimuth
+    const double az = -10 + 10 * t;            // source 1's azimuth
     const double lag = (i == 10) ? 1.5 : 0.0;  // at the crossing both lag: each is nearer the other source
     lines += frame(t, {{1, az - lag, 0}, {2, -az + lag, 0}});
   }
@@ -136,9 +137,7 @@ TEST(eval_tracks, crossing_tracks_keep_their_sources) {
 
 TEST(eval_tracks, ospa_with_cutoff_30_order_1) {
   const json truth{{"sources", json::array({fixed_source(1, 0, json::array({json::array({0.0, 10.0})}))})}};
-  auto ospa_of = [&](const std::vector<trk>& tracks) {
-    return run(truth, frame(1.0, tracks)).tracks.ospa_deg;
-  };
+  auto ospa_of = [&](const std::vector<trk>& tracks) { return run(truth, frame(1.0, tracks)).tracks.ospa_deg; };
   EXPECT_NEAR(ospa_of({}), 30.0, 1e-9);                        // missed: the cutoff
   EXPECT_NEAR(ospa_of({{1, 10, 0}}), 10.0, 1e-9);              // the angle
   EXPECT_NEAR(ospa_of({{1, 10, 0}, {2, 50, 0}}), 20.0, 1e-9);  // (10 + 30) / 2
@@ -151,9 +150,8 @@ TEST(eval_tracks, ospa_with_cutoff_30_order_1) {
 
 TEST(eval_tracks, malformed_tracks_are_reported_with_their_line) {
   const json truth{{"sources", json::array({fixed_source(1, 0, json::array())})}};
-  const std::string bad = json{{"type", "frame"}, {"t", 1.0}, {"active", false}, {"tracks", json::array({json{{"x", 1}}})}}
-                              .dump() +
-                          "\n";
+  const std::string bad =
+      json{{"type", "frame"}, {"t", 1.0}, {"active", false}, {"tracks", json::array({json{{"x", 1}}})}}.dump() + "\n";
   try {
     run(truth, bad);
     FAIL() << "expected an input_error";

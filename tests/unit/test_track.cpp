@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <random>
 #include <set>
@@ -334,7 +335,7 @@ TEST(potential, finds_two_simultaneous_sources_by_suppression) {
   const vec3 a = from_spherical_deg(30, 10, 1.5), b = from_spherical_deg(-60, 0, 2.0);
   frame_result r;
   p.process(two_sources(s, a, b, 21), r);
-  ASSERT_EQ(r.potential.count, 4);
+  ASSERT_GE(r.potential.count, 2);  // up to Q = 4; weak maxima after the two sources may be left out
   const auto& q = r.potential.items;
   const double e0 = std::min(angle_between_deg(q[0].position, a), angle_between_deg(q[0].position, b));
   const double e1 = std::min(angle_between_deg(q[1].position, a), angle_between_deg(q[1].position, b));
@@ -344,7 +345,8 @@ TEST(potential, finds_two_simultaneous_sources_by_suppression) {
   EXPECT_GT(q[0].probability, 0.99f);
   EXPECT_GT(q[1].probability, 0.9f);
   EXPECT_GT(q[1].novelty, 0.5f);
-  EXPECT_LT(q[3].probability, 0.5f);  // nothing left
+  for (int k = 2; k < r.potential.count; ++k)
+    EXPECT_LT(q[static_cast<std::size_t>(k)].novelty, 0.5f) << k;  // nothing new left
   // The pipeline's own map is not touched by the search.
   EXPECT_EQ(find_peak(p.energies()).index, r.grid_max_index);
 }
@@ -354,9 +356,32 @@ TEST(potential, one_source_leaves_only_unlikely_secondary_maxima) {
   pipeline p(s);
   frame_result r;
   p.process(test::point_source_frame(s, from_spherical_deg(-120, 20, 1.2), 22, 30.0), r);
-  ASSERT_EQ(r.potential.count, 4);
+  ASSERT_GE(r.potential.count, 1);
   EXPECT_GT(r.potential.items[0].probability, 0.99f);
-  for (int q = 1; q < 4; ++q) EXPECT_LT(r.potential.items[static_cast<std::size_t>(q)].novelty, 0.5f) << q;
+  for (int q = 1; q < r.potential.count; ++q)
+    EXPECT_LT(r.potential.items[static_cast<std::size_t>(q)].novelty, 0.5f) << q;
+}
+
+TEST(potential, silence_mostly_stops_the_search_at_the_first_maximum) {
+  settings s = roman();
+  pipeline p(s);
+  audio_frame f(s.num_channels, s.frame_samples);
+  std::mt19937 rng(24);
+  std::normal_distribution<float> n;
+  frame_result r;
+  int total = 0, single = 0;
+  const int frames = 40;
+  for (int k = 0; k < frames; ++k) {
+    for (auto& v : f.samples) v = n(rng);  // independent noise on every microphone
+    p.process(f, r);
+    total += r.potential.count;
+    single += r.potential.count == 1 ? 1 : 0;
+    for (int q = 0; q < r.potential.count; ++q)
+      EXPECT_LT(r.potential.items[static_cast<std::size_t>(q)].probability, 0.5f);
+  }
+  std::printf("noise: %d of %d frames searched no further than the first maximum, %.2f maxima per frame\n", single,
+              frames, static_cast<double>(total) / frames);
+  EXPECT_GE(single, frames / 2);
 }
 
 TEST(potential, time_domain_beamformer_falls_back_to_masking) {
@@ -401,7 +426,8 @@ TEST(pipeline_tracks, frame_lines_carry_the_tracks) {
 
   s.tracker.enabled = false;
   pipeline off(s);
-  for (int f = 0; f < 8; ++f) off.process(test::point_source_frame(s, src, 100 + static_cast<std::uint64_t>(f), 30.0), r);
+  for (int f = 0; f < 8; ++f)
+    off.process(test::point_source_frame(s, src, 100 + static_cast<std::uint64_t>(f), 30.0), r);
   EXPECT_EQ(r.tracks.count, 0);
   EXPECT_EQ(r.potential.count, 0);
   EXPECT_TRUE(frame_json(r, nullptr)["tracks"].empty());

@@ -22,10 +22,9 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "earshot/capture/spsc_ring.hpp"
 #include "earshot/config/settings.hpp"

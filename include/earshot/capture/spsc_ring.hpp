@@ -60,8 +60,9 @@ class spsc_ring {
     const std::uint64_t w = write_.load(std::memory_order_relaxed);
     const std::uint64_t r = read_.load(std::memory_order_acquire);
     if (frames > capacity_ - static_cast<std::size_t>(w - r)) {
-      dropped_.store(dropped_.load(std::memory_order_relaxed) + frames, std::memory_order_relaxed);
+      // captured before dropped: a reader that loads dropped first sees a captured count that covers it.
       captured_.store(captured, std::memory_order_release);
+      dropped_.store(dropped_.load(std::memory_order_relaxed) + frames, std::memory_order_release);
       return false;
     }
     const std::size_t start = static_cast<std::size_t>(w) & mask_;
@@ -118,8 +119,9 @@ class spsc_ring {
 
   /// Sample frames offered to push() so far, stored or dropped.
   std::uint64_t captured_frames() const noexcept { return captured_.load(std::memory_order_acquire); }
-  /// Sample frames push() dropped because the ring was full.
-  std::uint64_t dropped_frames() const noexcept { return dropped_.load(std::memory_order_relaxed); }
+  /// Sample frames push() dropped because the ring was full. Read this before captured_frames() (and, on the
+  /// consumer, popped_frames()) for a consistent snapshot: captured >= popped + dropped.
+  std::uint64_t dropped_frames() const noexcept { return dropped_.load(std::memory_order_acquire); }
   /// Sample frames pop() has delivered.
   std::uint64_t popped_frames() const noexcept { return read_.load(std::memory_order_acquire); }
 

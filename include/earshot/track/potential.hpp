@@ -18,7 +18,8 @@
 //
 // process() changes the beamformer's correlations for the frame last processed (the pipeline has used them by
 // then); it does not touch the pipeline's map. noexcept and allocation-free after construction. Cost: one map
-// recomputation (about 0.1 ms for 12810 points) and one refinement per potential source after the first.
+// recomputation (about 0.1 ms for 12810 points) and one refinement per potential source after the first; the
+// search stops early after a maximum with P_q below stop_probability (so `count` may be below Q).
 #pragma once
 
 #include <array>
@@ -56,13 +57,13 @@ class potential_finder {
   potential_finder(const settings& s, const sphere_grid& grid);
   /// `first`: the frame's refined peak; `map`: the frame's energy map (read only); `activity`: the frame's
   /// activity result (for the threshold). Fills `out` with tracker.potential_sources maxima.
-  void process(srp_beamformer& beam, const energy_map& map, const refined_peak& first,
-               const activity_result& activity, potential_set& out) noexcept;
+  void process(srp_beamformer& beam, const energy_map& map, const refined_peak& first, const activity_result& activity,
+               potential_set& out) noexcept;
 
-  static constexpr double mask_deg = 15.0;        ///< fallback mask around found maxima
+  static constexpr double mask_deg = 15.0;         ///< fallback mask around found maxima
   static constexpr float secondary_factor = 1.6f;  ///< threshold of the maxima after the first, times T
   /// The search stops after a maximum with a P_q below this: later ones, from a map with more removed, are weaker
-  /// still (in silence no map is recomputed at all).
+  /// still (in silence, mostly no map is recomputed: measured in 31 of 40 noise frames).
   static constexpr float stop_probability = 0.1f;
 
  private:

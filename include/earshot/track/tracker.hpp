@@ -61,12 +61,12 @@ namespace earshot {
 inline constexpr int max_tracks = 16;
 
 struct track {
-  std::int64_t id = 0;          ///< 1, 2, ...; never reused
-  located_point position;       ///< array frame; direction: weighted mean of the particles, distance 1 / mean(1/r)
-  vec3 velocity_m_s;            ///< weighted mean of the particles' velocities
-  float activity = 0.0f;        ///< P(A_j | O^t): the source is sounding now
-  float existence = 0.0f;       ///< P(E_j | O^t)
-  float observed = 0.0f;        ///< P_j: probability that one of this frame's potential sources is this one
+  std::int64_t id = 0;     ///< 1, 2, ...; never reused
+  located_point position;  ///< array frame; direction: weighted mean of the particles, distance 1 / mean(1/r)
+  vec3 velocity_m_s;       ///< weighted mean of the particles' velocities
+  float activity = 0.0f;   ///< P(A_j | O^t): the source is sounding now
+  float existence = 0.0f;  ///< P(E_j | O^t)
+  float observed = 0.0f;   ///< P_j: probability that one of this frame's potential sources is this one
 };
 
 struct track_set {
@@ -92,8 +92,8 @@ class tracker {
     double low_s = 0;  // time existence has been below the removal level
     float existence = 0, activity = 0, observed = 0;
     std::vector<float> px, py, pz, vx, vy, vz, w;
-    std::vector<float> ux, uy, uz, rho;  // unit direction and 1 / distance of each particle
-    std::vector<float> lik;              // Q x n: p(O_q | x_i) / uniform
+    std::vector<float> ux, uy, uz, rho;                 // unit direction and 1 / distance of each particle
+    std::vector<float> lik;                             // Q x n: p(O_q | x_i) / uniform
     std::array<double, max_potential_sources> p_obs{};  // p(O_q | j) / uniform
   };
 
