@@ -24,14 +24,16 @@ demo: build
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j$(JOBS) --timeout 600
 
-# The same tests under AddressSanitizer and UndefinedBehaviorSanitizer (CI runs this after `make test`).
+# The tests under AddressSanitizer and UndefinedBehaviorSanitizer (CI runs this after `make test`): unit,
+# property, golden and rt. The integration label (real jackd, headless Chromium, wall-clock pacing) runs in
+# `make test` only: under ASan its real-time runs fall behind and measure the sanitizer, not earshot.
 $(ASAN_BUILD)/CMakeCache.txt: | setup
 	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEARSHOT_SANITIZE=ON -DEARSHOT_BENCH=OFF
 
 test-asan: setup $(ASAN_BUILD)/CMakeCache.txt
 	cmake --build $(ASAN_BUILD) -j$(JOBS)
 	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-	  ctest --output-on-failure -j$(JOBS) --timeout 1200 -LE slow
+	  ctest --output-on-failure -j$(JOBS) --timeout 1200 -LE integration
 
 bench: build
 	$(BUILD)/earshot_bench
