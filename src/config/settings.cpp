@@ -189,43 +189,47 @@ class checker {
   }
 
   // Reads an optional number key. Returns false only when the key is present and invalid (out is unchanged).
+  // The first step of number() and integer(): looks an optional key up and parses its value.
+  enum class lookup { absent, found, invalid };
+  lookup numeric(const scanned& s, const std::string& key, const std::string& expected, const node*& n, double& v) {
+    n = s.get(key);
+    if (n == nullptr) return s.present(key) ? lookup::invalid : lookup::absent;
+    const auto parsed = parse_number(n->value);
+    if (!parsed) {
+      value_error(*n, child_path(s.path, key), "not a number; expected " + expected);
+      return lookup::invalid;
+    }
+    v = *parsed;
+    return lookup::found;
+  }
+
   template <class Pred>
   bool number(const scanned& s, const std::string& key, double& out, Pred ok, const std::string& expected) {
-    const node* n = s.get(key);
-    if (n == nullptr) return !s.present(key);
-    const std::string path = child_path(s.path, key);
-    const auto v = parse_number(n->value);
-    if (!v) {
-      value_error(*n, path, "not a number; expected " + expected);
+    const node* n = nullptr;
+    double v = 0;
+    if (const lookup l = numeric(s, key, expected, n, v); l != lookup::found) return l == lookup::absent;
+    if (!ok(v)) {
+      value_error(*n, child_path(s.path, key), "out of range; expected " + expected);
       return false;
     }
-    if (!ok(*v)) {
-      value_error(*n, path, "out of range; expected " + expected);
-      return false;
-    }
-    out = *v;
+    out = v;
     return true;
   }
 
   template <class Pred>
   bool integer(const scanned& s, const std::string& key, int& out, Pred ok, const std::string& expected) {
-    const node* n = s.get(key);
-    if (n == nullptr) return !s.present(key);
-    const std::string path = child_path(s.path, key);
-    const auto v = parse_number(n->value);
-    if (!v) {
-      value_error(*n, path, "not a number; expected " + expected);
+    const node* n = nullptr;
+    double v = 0;
+    if (const lookup l = numeric(s, key, expected, n, v); l != lookup::found) return l == lookup::absent;
+    if (std::floor(v) != v) {
+      value_error(*n, child_path(s.path, key), "not an integer; expected " + expected);
       return false;
     }
-    if (std::floor(*v) != *v) {
-      value_error(*n, path, "not an integer; expected " + expected);
+    if (std::fabs(v) > 1e9 || !ok(static_cast<int>(v))) {
+      value_error(*n, child_path(s.path, key), "out of range; expected " + expected);
       return false;
     }
-    if (std::fabs(*v) > 1e9 || !ok(static_cast<int>(*v))) {
-      value_error(*n, path, "out of range; expected " + expected);
-      return false;
-    }
-    out = static_cast<int>(*v);
+    out = static_cast<int>(v);
     return true;
   }
 
