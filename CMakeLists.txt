@@ -51,6 +51,12 @@ endif()
 file(READ ${PROJECT_SOURCE_DIR}/configs/roman.conf EARSHOT_DEFAULT_CONF)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/configs/roman.conf)
 configure_file(apps/earshot/default_config.hpp.in ${CMAKE_BINARY_DIR}/generated/earshot/default_config.hpp @ONLY)
+# The page of `earshot plot` (viewer/plot_template.html and viewer/plot.js), compiled in likewise.
+file(READ ${PROJECT_SOURCE_DIR}/viewer/plot_template.html EARSHOT_PLOT_HTML)
+file(READ ${PROJECT_SOURCE_DIR}/viewer/plot.js EARSHOT_PLOT_JS)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/viewer/plot_template.html
+             ${PROJECT_SOURCE_DIR}/viewer/plot.js)
+configure_file(apps/earshot/plot_page.hpp.in ${CMAKE_BINARY_DIR}/generated/earshot/plot_page.hpp @ONLY)
 
 file(GLOB EARSHOT_APP_SOURCES CONFIGURE_DEPENDS apps/earshot/*.cpp)
 add_executable(earshot ${EARSHOT_APP_SOURCES})

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// The earshot command-line program: run, simulate, eval, demo, ports (DESIGN.md "Commands").
+// The earshot command-line program: run, simulate, eval, demo, plot, ports (DESIGN.md "Commands").
 // Exit codes: 0 at a clean end (or SIGINT/SIGTERM handled), 2 for usage, config and input-file errors,
 // 1 for runtime failures.
 #include <unistd.h>
@@ -13,6 +13,7 @@
 
 #include "commands.hpp"
 #include "jack_commands.hpp"
+#include "plot.hpp"
 #include "earshot/core/error.hpp"
 
 namespace {
@@ -65,6 +66,13 @@ int main(int argc, char** argv) {
   demo_cmd->add_flag("--no-view", demo.no_view, "No live terminal view");
   demo_cmd->add_flag("--no-serve", demo.no_serve, "Do not start the viewer server");
 
+  plot_args plot;
+  auto* plot_cmd = app.add_subcommand("plot", "Plot a run (and its truth) as a self-contained HTML page and PNGs");
+  plot_cmd->add_option("input", plot.input, "JSON Lines from earshot run")->required();
+  plot_cmd->add_option("--truth", plot.truth, "Truth JSON from earshot simulate, overlaid on the figures");
+  plot_cmd->add_option("--output", plot.output, "HTML page to write (default with --png: DIR/report.html)");
+  plot_cmd->add_option("--png", plot.png_dir, "Also write each figure as DIR/<figure>.png (headless Chromium)");
+
   std::string ports_server;
   auto* ports_cmd = app.add_subcommand("ports", "List the JACK server's capture ports (for run --connect)");
   ports_cmd->add_option("--jack-server", ports_server, "JACK server name (default: the usual one)");
@@ -93,6 +101,13 @@ int main(int argc, char** argv) {
     }
     if (*sim_cmd) return command_simulate(sim);
     if (*eval_cmd) return command_eval(ev);
+    if (*plot_cmd) {
+      if (plot.output.empty() && plot.png_dir.empty()) {
+        std::cerr << "earshot plot: give --output report.html and/or --png DIR\n";
+        return 2;
+      }
+      return command_plot(plot);
+    }
     if (*demo_cmd) return command_demo(demo, stop_requested);
     if (*ports_cmd) return command_ports(ports_server);
   } catch (const earshot::input_error& e) {

@@ -5,11 +5,14 @@
 #include <fcntl.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -33,7 +36,7 @@ using shared_text = std::shared_ptr<const std::string>;
 
 constexpr std::size_t max_request_bytes = 8192;
 constexpr std::size_t max_clients = 256;
-constexpr double request_timeout_s = 10.0;
+constexpr int max_reads_per_round = 16;  // 64 KB: a client that floods the server cannot starve the others
 
 enum class client_kind { request, oneshot, ndjson, sse };
 
@@ -45,8 +48,10 @@ struct client {
   std::string in;
   shared_text cur;  // being written
   std::size_t off = 0;
-  bool finishing = false;  // the final chunk is queued; close when written
-  clock_type::time_point since;
+  bool finishing = false;    // the final bytes are queued; shut down when written
+  bool read_closed = false;  // the client sent FIN (half-close); a reply still in flight is delivered
+  bool lingering = false;    // reply written and our side shut down; reading until the client closes
+  clock_type::time_point since, reply_since, linger_until;
   // Guarded by impl::mutex_ once the client is listed.
   std::deque<shared_text> queue;
   std::uint64_t sent = 0, dropped = 0;
@@ -69,8 +74,10 @@ const char* reason_of(int status) {
     case 404: return "Not Found";
     case 405: return "Method Not Allowed";
     case 408: return "Request Timeout";
+    case 414: return "URI Too Long";
     case 431: return "Request Header Fields Too Large";
     case 503: return "Service Unavailable";
+    case 505: return "HTTP Version Not Supported";
     default: return "Error";
   }
 }
@@ -82,9 +89,58 @@ std::string response(int status, const std::string& type, const std::string& bod
   return s + body;
 }
 
-std::string error_response(int status, const char* extra = "") {
-  const nlohmann::json body = {{"error", reason_of(status)}, {"status", status}};
+std::string error_response(int status, const char* extra = "", const std::string& detail = "") {
+  nlohmann::json body = {{"error", reason_of(status)}, {"status", status}};
+  if (!detail.empty()) body["detail"] = detail;
   return response(status, "application/json", body.dump() + "\n", extra);
+}
+
+bool token_char(char c) {
+  return std::isalnum(static_cast<unsigned char>(c)) || std::strchr("!#$%&'*+-.^_`|~", c) != nullptr;
+}
+
+// "METHOD SP target SP HTTP/x.y" (RFC 9112 section 3), at most 2 KB; the line ends are not included.
+bool valid_request_line(const std::string& line) {
+  const std::size_t sp1 = line.find(' '), sp2 = line.rfind(' ');
+  if (sp1 == std::string::npos || sp1 == 0 || sp2 == sp1 || sp2 + 1 >= line.size()) return false;
+  for (std::size_t i = 0; i < sp1; ++i)
+    if (!token_char(line[i])) return false;
+  for (std::size_t i = sp1 + 1; i < sp2; ++i)
+    if (static_cast<unsigned char>(line[i]) <= 32 || static_cast<unsigned char>(line[i]) >= 127) return false;
+  const std::string v = line.substr(sp2 + 1);
+  return v.size() == 8 && v.compare(0, 5, "HTTP/") == 0 && std::isdigit(static_cast<unsigned char>(v[5])) &&
+         v[6] == '.' && std::isdigit(static_cast<unsigned char>(v[7]));
+}
+
+std::string lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+// The value of a header (case-insensitive name) in the request head, lower-cased; empty when absent.
+std::string header_value(const std::string& head, const std::string& name) {
+  std::size_t pos = head.find('\n');
+  while (pos != std::string::npos && pos + 1 < head.size()) {
+    const std::size_t eol = head.find('\n', pos + 1);
+    std::string l = head.substr(pos + 1, (eol == std::string::npos ? head.size() : eol) - pos - 1);
+    if (!l.empty() && l.back() == '\r') l.pop_back();
+    const std::size_t colon = l.find(':');
+    if (colon != std::string::npos && lower(l.substr(0, colon)) == name) {
+      std::string v = l.substr(colon + 1);
+      const std::size_t a = v.find_first_not_of(" \t"), b = v.find_last_not_of(" \t");
+      return a == std::string::npos ? "" : lower(v.substr(a, b - a + 1));
+    }
+    pos = eol;
+  }
+  return "";
+}
+
+// End of the request head ("\r\n\r\n", or bare "\n\n" from lenient clients), npos while incomplete.
+std::size_t head_end(const std::string& in) {
+  const std::size_t a = in.find("\r\n\r\n"), b = in.find("\n\n");
+  if (a == std::string::npos) return b == std::string::npos ? b : b + 2;
+  if (b == std::string::npos || a + 4 <= b + 2) return a + 4;
+  return b + 2;
 }
 
 std::string content_type(const std::string& path) {
@@ -156,7 +212,7 @@ struct net_server::impl {
   int listen_fd = -1, wake_r = -1, wake_w = -1, port = 0;
   std::thread thread;
   std::atomic<bool> closing{false};
-  std::atomic<int> event_clients{0};
+  std::atomic<int> event_clients{0}, stream_clients{0};
   clock_type::time_point close_deadline;
   mutable std::mutex mutex;
   std::vector<std::unique_ptr<client>> clients;  // modified only by the server thread, under mutex
@@ -169,18 +225,28 @@ struct net_server::impl {
     [[maybe_unused]] ssize_t n = ::write(wake_w, &b, 1);
   }
 
+  static std::string request_line(const std::string& in) {
+    std::string line = in.substr(0, in.find('\n'));
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    return line;
+  }
+
   void route(client& c) {
-    const std::size_t line_end = c.in.find("\r\n");
-    const std::string line = c.in.substr(0, line_end);
+    const std::string line = request_line(c.in);
+    if (!valid_request_line(line))
+      return oneshot(c, error_response(400, "", "expected a request line \"METHOD /path HTTP/1.1\""));
     const std::size_t sp1 = line.find(' '), sp2 = line.rfind(' ');
-    if (sp1 == std::string::npos || sp2 == sp1 || line.compare(sp2 + 1, 5, "HTTP/") != 0) {
-      return oneshot(c, error_response(400));
-    }
     const std::string method = line.substr(0, sp1);
     std::string target = line.substr(sp1 + 1, sp2 - sp1 - 1);
+    if (line.compare(sp2 + 1, 7, "HTTP/1.") != 0) return oneshot(c, error_response(505));
     target = target.substr(0, target.find_first_of("?#"));
     c.path = target;
-    if (target.empty() || target[0] != '/') return oneshot(c, error_response(400));
+    if (target.empty() || target[0] != '/')
+      return oneshot(c, error_response(400, "", "expected a path beginning with /"));
+    // WebSocket is not offered: the page's compact stream is Server-Sent Events (GET /events; docs/viewer.md).
+    if (header_value(c.in.substr(0, head_end(c.in)), "upgrade").find("websocket") != std::string::npos)
+      return oneshot(c, error_response(400, "", "WebSocket is not supported; the streams are GET /frames (ndjson) "
+                                                "and GET /events (Server-Sent Events)"));
     const bool known = target == "/" || target == "/health" || target == "/config" || target == "/frames" ||
                        target == "/events" || target.rfind("/vendor/three/", 0) == 0 ||
                        safe_relative(target.substr(1));
@@ -201,6 +267,7 @@ struct net_server::impl {
       c.cur = std::make_shared<const std::string>(sse ? head + chunk("retry: 1000\n\n") : head);
       c.off = 0;
       if (sse) event_clients.fetch_add(1);
+      stream_clients.fetch_add(1);
       return;
     }
     std::string file;
@@ -225,23 +292,41 @@ struct net_server::impl {
     c.cur = std::make_shared<const std::string>(std::move(text));
     c.off = 0;
     c.finishing = true;
+    c.reply_since = clock_type::now();
   }
 
   // Returns false when the client is to be closed.
   bool on_readable(client& c) {
     char buf[4096];
-    for (;;) {
+    for (int round = 0; round < max_reads_per_round; ++round) {
       const ssize_t n = ::recv(c.fd, buf, sizeof buf, MSG_DONTWAIT);
-      if (n == 0) return false;
+      if (n == 0) {
+        // The client is done sending. A reply in flight is still delivered; otherwise (a stream, a lingering
+        // close, an incomplete request) there is nothing more to do for it.
+        c.read_closed = true;
+        return c.kind == client_kind::oneshot && !c.lingering;
+      }
       if (n < 0) return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR;
-      if (c.kind != client_kind::request) continue;  // streams ignore what clients send
+      if (c.kind != client_kind::request) continue;  // streams and replies ignore what clients send
       c.in.append(buf, static_cast<std::size_t>(n));
-      if (c.in.find("\r\n\r\n") != std::string::npos) {
+      // The request line is checked as soon as it is complete, so garbage gets its 400 at once.
+      const std::size_t eol = c.in.find('\n');
+      if (eol != std::string::npos && !valid_request_line(request_line(c.in))) {
+        route(c);  // answers 400
+      } else if (eol == std::string::npos && c.in.size() > 2048) {
+        // A long target after a method is a URI too long; anything else is not a request line at all.
+        const std::size_t sp = c.in.find(' ');
+        bool method = sp != std::string::npos && sp > 0 && sp <= 16;
+        for (std::size_t i = 0; method && i < sp; ++i) method = token_char(c.in[i]);
+        oneshot(c, method ? error_response(414, "", "request line longer than 2048 bytes")
+                          : error_response(400, "", "expected a request line \"METHOD /path HTTP/1.1\""));
+      } else if (head_end(c.in) != std::string::npos) {
         route(c);
       } else if (c.in.size() > max_request_bytes) {
-        oneshot(c, error_response(431));
+        oneshot(c, error_response(431, "", "request head longer than 8192 bytes"));
       }
     }
+    return true;
   }
 
   // Writes what it can; false when the client is to be closed.
@@ -250,7 +335,17 @@ struct net_server::impl {
       if (!c.cur || c.off >= c.cur->size()) {
         c.cur.reset();
         c.off = 0;
-        if (c.finishing) return false;
+        if (c.finishing) {
+          // All written: send FIN, then read until the client closes (briefly), so that unread request bytes
+          // do not turn our close into a reset that could destroy the reply before the client reads it.
+          if (c.read_closed) return false;
+          ::shutdown(c.fd, SHUT_WR);
+          c.lingering = true;
+          c.finishing = false;
+          c.linger_until = clock_type::now() + std::chrono::seconds(2);
+          return true;
+        }
+        if (c.lingering) return true;
         if (c.kind != client_kind::ndjson && c.kind != client_kind::sse) return true;
         std::lock_guard<std::mutex> lock(mutex);
         if (c.queue.empty()) {
@@ -274,6 +369,7 @@ struct net_server::impl {
 
   bool wants_write(const client& c) {
     if (c.cur) return true;
+    if (c.lingering) return false;
     if (c.kind != client_kind::ndjson && c.kind != client_kind::sse) return false;
     std::lock_guard<std::mutex> lock(mutex);
     return !c.queue.empty() || closing.load();
@@ -288,6 +384,7 @@ struct net_server::impl {
       retired.push_back({{"id", c.id}, {"path", c.path}, {"frames_sent", c.sent}, {"dropped_frames", c.dropped}});
       retired_dropped += c.dropped;
       if (c.kind == client_kind::sse) event_clients.fetch_sub(1);
+      stream_clients.fetch_sub(1);
     }
     ::close(c.fd);
     clients.erase(clients.begin() + static_cast<std::ptrdiff_t>(i));
@@ -314,24 +411,33 @@ struct net_server::impl {
   }
 
   void loop() {
+    // SCHED_BATCH: the same share of the CPU, but a wake-up of this thread (a frame published) never preempts
+    // the pipeline thread that published it.
+    sched_param batch{};
+    batch.sched_priority = 0;
+    ::pthread_setschedparam(::pthread_self(), SCHED_BATCH, &batch);
     std::vector<pollfd> fds;
     for (;;) {
       const auto now = clock_type::now();
       if (closing.load()) {
         if (clients.empty() || now >= close_deadline) break;
       }
-      // Timeouts: half-open requests.
+      // Timeouts: half-open requests get a 408; replies the client does not read and lingering closes end.
       for (std::size_t i = clients.size(); i-- > 0;) {
         client& c = *clients[i];
         if (c.kind == client_kind::request &&
-            std::chrono::duration<double>(now - c.since).count() > request_timeout_s)
-          oneshot(c, error_response(408));
+            std::chrono::duration<double>(now - c.since).count() > opt.request_timeout_s)
+          oneshot(c, error_response(408, "", "the request head did not arrive in time"));
+        else if ((c.lingering && now >= c.linger_until) ||
+                 (c.kind == client_kind::oneshot && !c.lingering &&
+                  std::chrono::duration<double>(now - c.reply_since).count() > opt.reply_timeout_s))
+          drop(i);
       }
       fds.clear();
       fds.push_back({listen_fd, POLLIN, 0});
       fds.push_back({wake_r, POLLIN, 0});
       for (const auto& c : clients)
-        fds.push_back({c->fd, static_cast<short>(POLLIN | (wants_write(*c) ? POLLOUT : 0)), 0});
+        fds.push_back({c->fd, static_cast<short>((c->read_closed ? 0 : POLLIN) | (wants_write(*c) ? POLLOUT : 0)), 0});
       const int r = ::poll(fds.data(), fds.size(), 100);
       if (r < 0 && errno != EINTR) break;
       if (fds[1].revents & POLLIN) {
@@ -345,7 +451,8 @@ struct net_server::impl {
         client& c = *clients[i];
         bool keep = true;
         if (ev & (POLLERR | POLLNVAL)) keep = false;
-        if (keep && (ev & (POLLIN | POLLHUP))) keep = on_readable(c);
+        if (keep && !c.read_closed && (ev & (POLLIN | POLLHUP))) keep = on_readable(c);
+        if (keep && c.read_closed && (ev & POLLHUP)) keep = false;  // both directions closed
         if (keep && (c.cur || (ev & POLLOUT) || c.kind == client_kind::oneshot)) keep = on_writable(c);
         if (!keep) drop(i);
       }
@@ -400,9 +507,11 @@ int net_server::port() const noexcept { return impl_->port; }
 
 bool net_server::has_event_clients() const noexcept { return impl_->event_clients.load() > 0; }
 
+bool net_server::has_stream_clients() const noexcept { return impl_->stream_clients.load() > 0; }
+
 void net_server::publish(const std::string& line, const std::string& event) {
   impl& m = *impl_;
-  if (m.closing.load()) return;
+  if (m.closing.load() || m.stream_clients.load() == 0) return;  // nobody to send to: no work, no wake-up
   const auto ndjson = std::make_shared<const std::string>(chunk(line + "\n"));
   const auto sse = event.empty() ? nullptr : std::make_shared<const std::string>(chunk("data: " + event + "\n\n"));
   {

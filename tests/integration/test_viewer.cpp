@@ -12,6 +12,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -26,6 +27,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "net_support.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -33,184 +36,8 @@ using namespace std::chrono_literals;
 
 const std::string artifacts = fs::path(EARSHOT_BINARY).parent_path().string() + "/test-artifacts/viewer";
 const std::string source_dir = EARSHOT_SOURCE_DIR;
+using namespace net_test;
 
-int run_command(const std::string& cmd) { return std::system(cmd.c_str()); }
-
-std::string read_text(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-int free_port() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  socklen_t len = sizeof a;
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  ::close(fd);
-  return ntohs(a.sin_port);
-}
-
-int connect_to(int port, int rcvbuf = 0) {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  if (rcvbuf > 0) ::setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(static_cast<std::uint16_t>(port));
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
-    ::close(fd);
-    return -1;
-  }
-  return fd;
-}
-
-void send_all(int fd, const std::string& s) {
-  std::size_t off = 0;
-  while (off < s.size()) {
-    const ssize_t n = ::send(fd, s.data() + off, s.size() - off, MSG_NOSIGNAL);
-    if (n <= 0) return;
-    off += static_cast<std::size_t>(n);
-  }
-}
-
-std::string read_all(int fd) {
-  std::string out;
-  char buf[65536];
-  for (;;) {
-    const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
-    if (n <= 0) break;
-    out.append(buf, static_cast<std::size_t>(n));
-  }
-  return out;
-}
-
-// One whole HTTP exchange: status code and body (de-chunked when chunked).
-struct http_reply {
-  int status = 0;
-  std::string headers, body;
-};
-
-std::string dechunk(const std::string& s, bool* complete = nullptr) {
-  std::string out;
-  std::size_t pos = 0;
-  if (complete) *complete = false;
-  while (pos < s.size()) {
-    const std::size_t eol = s.find("\r\n", pos);
-    if (eol == std::string::npos) break;
-    const std::size_t n = std::stoul(s.substr(pos, eol - pos), nullptr, 16);
-    if (n == 0) {
-      if (complete) *complete = true;
-      break;
-    }
-    if (eol + 2 + n + 2 > s.size()) break;
-    out.append(s, eol + 2, n);
-    pos = eol + 2 + n + 2;
-  }
-  return out;
-}
-
-http_reply http(int port, const std::string& request) {
-  http_reply r;
-  const int fd = connect_to(port);
-  if (fd < 0) return r;
-  send_all(fd, request);
-  const std::string raw = read_all(fd);
-  ::close(fd);
-  const std::size_t he = raw.find("\r\n\r\n");
-  if (raw.size() < 12 || he == std::string::npos) return r;
-  r.status = std::stoi(raw.substr(9, 3));
-  r.headers = raw.substr(0, he);
-  r.body = raw.substr(he + 4);
-  if (r.headers.find("Transfer-Encoding: chunked") != std::string::npos) r.body = dechunk(r.body);
-  return r;
-}
-
-http_reply get(int port, const std::string& path) {
-  return http(port, "GET " + path + " HTTP/1.1\r\nHost: localhost\r\n\r\n");
-}
-
-// `earshot run --serve` in the background, on a free port (retried when another process took it).
-class served_run {
- public:
-  served_run(const std::string& input, const std::string& name, bool realtime, bool serve = true) {
-    out_ = artifacts + "/" + name + ".jsonl";
-    err_ = artifacts + "/" + name + ".stderr";
-    for (int attempt = 0; attempt < 5; ++attempt) {
-      port_ = free_port();
-      std::vector<std::string> args = {EARSHOT_BINARY, "run", "--config", source_dir + "/configs/roman.conf",
-                                       "--input", input, "--output", out_, "--no-progress"};
-      if (realtime) args.push_back("--realtime");
-      if (serve) {
-        args.push_back("--serve");
-        args.push_back(std::to_string(port_));
-      }
-      pid_ = fork();
-      if (pid_ == 0) {
-        if (!freopen(err_.c_str(), "w", stderr)) _exit(127);
-        std::vector<char*> argv;
-        for (auto& a : args) argv.push_back(a.data());
-        argv.push_back(nullptr);
-        execv(argv[0], argv.data());
-        _exit(127);
-      }
-      if (!serve) return;
-      for (int i = 0; i < 200; ++i) {
-        if (get(port_, "/health").status == 200) return;
-        int st = 0;
-        if (waitpid(pid_, &st, WNOHANG) == pid_) {
-          pid_ = -1;
-          break;
-        }
-        std::this_thread::sleep_for(25ms);
-      }
-      if (pid_ > 0) return;
-    }
-  }
-  ~served_run() {
-    if (pid_ > 0) {
-      kill(pid_, SIGTERM);
-      wait_exit();
-    }
-  }
-  int port() const { return port_; }
-  bool started() const { return pid_ > 0; }
-  int wait_exit() {
-    int st = 0;
-    if (pid_ > 0) waitpid(pid_, &st, 0);
-    pid_ = -1;
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  }
-  std::vector<nlohmann::json> lines() const {
-    std::vector<nlohmann::json> v;
-    std::ifstream f(out_);
-    std::string l;
-    while (std::getline(f, l)) v.push_back(nlohmann::json::parse(l));
-    return v;
-  }
-  std::vector<std::string> raw_lines() const {
-    std::vector<std::string> v;
-    std::ifstream f(out_);
-    std::string l;
-    while (std::getline(f, l)) v.push_back(l);
-    return v;
-  }
-  nlohmann::json stats() const {
-    for (const auto& j : lines())
-      if (j["type"] == "stats") return j;
-    return {};
-  }
-  std::string err_text() const { return read_text(err_); }
-
- private:
-  pid_t pid_ = -1;
-  int port_ = 0;
-  std::string out_, err_;
-};
 
 // A simulated scene: one white-noise source at azimuth 60 (the centre of sector 6 of 36), elevation 0, 1.5 m.
 constexpr double source_azimuth_deg = 60.0;
@@ -220,15 +47,20 @@ std::string scene_audio(double duration_s) {
   fs::create_directories(artifacts);
   const std::string base = artifacts + "/az60_" + std::to_string(static_cast<int>(duration_s));
   if (fs::exists(base + ".wav")) return base + ".wav";
-  std::ofstream sc(base + ".scene");
+  std::ofstream sc(base + ".scene." + std::to_string(::getpid()));
   sc << "scene{\n  duration: " << duration_s
      << "\n  seed: 5\n  snr_db: 30\n  source_1{\n    signal: white\n    level_db: 0\n    motion: fixed\n"
         "    position_1{ azimuth: 60 elevation: 0 distance: 1.5 }\n  }\n}\n";
   sc.close();
+  fs::rename(base + ".scene." + std::to_string(::getpid()), base + ".scene");
+  // Made under a name of its own and renamed: ctest runs other tests (processes) that want the same file.
+  const std::string tmp = base + "." + std::to_string(::getpid());
   const std::string cmd = std::string(EARSHOT_BINARY) + " simulate --config " + source_dir +
-                          "/configs/roman.conf --scene " + base + ".scene --output " + base + ".wav --truth " + base +
+                          "/configs/roman.conf --scene " + base + ".scene --output " + tmp + ".wav --truth " + tmp +
                           ".truth.json 2>/dev/null";
   EXPECT_EQ(run_command(cmd), 0) << cmd;
+  fs::rename(tmp + ".truth.json", base + ".truth.json");
+  fs::rename(tmp + ".wav", base + ".wav");
   return base + ".wav";
 }
 
@@ -238,7 +70,7 @@ double angle_diff_deg(double a, double b) {
 }
 
 TEST(viewer_server, endpoints_and_bad_requests) {
-  served_run run(scene_audio(6), "endpoints", true);
+  served_run run(scene_audio(6), artifacts + "/endpoints", true);
   ASSERT_TRUE(run.started()) << run.err_text();
   const int port = run.port();
   const auto health = get(port, "/health");
@@ -259,7 +91,8 @@ TEST(viewer_server, endpoints_and_bad_requests) {
   EXPECT_EQ(http(port, "POST /frames HTTP/1.1\r\nContent-Length: 0\r\n\r\n").status, 405);
   EXPECT_EQ(http(port, "DELETE /health HTTP/1.1\r\n\r\n").status, 405);
   EXPECT_EQ(http(port, "garbage\r\n\r\n").status, 400);
-  EXPECT_EQ(http(port, std::string(20000, 'x')).status, 431);
+  EXPECT_EQ(http(port, std::string(20000, 'x')).status, 400) << "not a request line (tests/integration/test_http.cpp)";
+  EXPECT_EQ(http(port, "GET / HTTP/1.1\r\nX-Big: " + std::string(20000, 'x')).status, 431);
   // Half-open: connect and say nothing, then hang up; and a client that disconnects mid-stream.
   const int idle = connect_to(port);
   const int quitter = connect_to(port);
@@ -272,7 +105,7 @@ TEST(viewer_server, endpoints_and_bad_requests) {
 }
 
 TEST(viewer_server, frames_stream_whole_and_in_order) {
-  served_run run(scene_audio(6), "frames_stream", true);
+  served_run run(scene_audio(6), artifacts + "/frames_stream", true);
   ASSERT_TRUE(run.started()) << run.err_text();
   const int fd = connect_to(run.port());
   send_all(fd, "GET /frames HTTP/1.1\r\nHost: localhost\r\n\r\n");
@@ -315,7 +148,7 @@ TEST(viewer_browser, chromium_sees_the_source) {
   ASSERT_TRUE(fs::exists("/usr/bin/chromium")) << "chromium is missing: run scripts/setup.sh full";
   ASSERT_TRUE(fs::exists(source_dir + "/viewer/node_modules/playwright-core"))
       << "viewer/node_modules is missing: run scripts/setup.sh (npm ci in viewer/)";
-  served_run run(scene_audio(30), "browser", true);
+  served_run run(scene_audio(30), artifacts + "/browser", true);
   ASSERT_TRUE(run.started()) << run.err_text();
   const std::string shot = artifacts + "/viewer.png", out = artifacts + "/browser_probe.json";
   const std::string cmd = "node " + source_dir + "/tests/viewer/viewer_probe.mjs http://127.0.0.1:" +
@@ -343,22 +176,42 @@ TEST(viewer_browser, chromium_sees_the_source) {
 }
 
 TEST(viewer_server, stalled_and_many_clients_do_not_slow_the_pipeline) {
+  // What a client could do to the pipeline thread: make it work more (building and queueing frames for it) or
+  // make it wait (a blocking write, a lock held while writing). Both are measured on that thread by the run
+  // itself (stats, docs/output.md): its CPU time per frame (CLOCK_THREAD_CPUTIME_ID, which other threads and
+  // processes do not touch) and the voluntary context switches inside the publishing hook (each one a wait).
+  // Wall-clock throughput is printed too, but on two cores shared with other jobs (and with the server thread
+  // itself) it measured -11% to +35% between identical runs, so it only guards against a pipeline slowed to half.
+  // Runs alternate (no client, clients) so that a change of machine load hits both; best of each.
   const std::string input = scene_audio(40);
-  // Best of three runs each, to ride out other load on the machine.
-  auto factor_of = [](served_run& r) {
-    r.wait_exit();
-    return r.stats()["realtime_factor"].get<double>();
+  constexpr int pairs = 4;
+  struct sample {
+    double cpu_ms = 0, rtf = 0, publish_ms = 0, publish_cpu_ms = 0, publish_max_ms = 0;
+    std::int64_t waits = 0, frames = 0;
   };
-  double base = 0;
-  for (int i = 0; i < 3; ++i) {
-    served_run r(input, "throughput_base", false);
-    ASSERT_TRUE(r.started()) << r.err_text();
-    base = std::max(base, factor_of(r));
-  }
-  double loaded = 0;
+  auto sample_of = [](served_run& r) {
+    EXPECT_EQ(r.wait_exit(), 0) << r.err_text();
+    const auto st = r.stats();
+    sample s;
+    s.cpu_ms = st["pipeline_thread_cpu_ms_per_frame"].get<double>();
+    s.rtf = st["realtime_factor"].get<double>();
+    s.publish_ms = st["net_publish_ms_per_frame"].get<double>();
+    s.publish_cpu_ms = st["net_publish_cpu_ms_per_frame"].get<double>();
+    s.publish_max_ms = st["net_publish_max_ms"].get<double>();
+    s.waits = st["net_publish_waits"].get<std::int64_t>();
+    s.frames = st["frames"].get<std::int64_t>();
+    return s;
+  };
+  std::vector<sample> base, loaded;
   nlohmann::json loaded_stats;
-  for (int i = 0; i < 3; ++i) {
-    served_run r(input, "throughput_loaded", false);
+  std::size_t bytes_min = SIZE_MAX;
+  for (int i = 0; i < pairs; ++i) {
+    {
+      served_run r(input, artifacts + "/throughput_base", false);
+      ASSERT_TRUE(r.started()) << r.err_text();
+      base.push_back(sample_of(r));
+    }
+    served_run r(input, artifacts + "/throughput_loaded", false);
     ASSERT_TRUE(r.started()) << r.err_text();
     // A stalled client on each stream (tiny receive buffer, never reads) and 20 that read.
     const int stalled_events = connect_to(r.port(), 4096), stalled_frames = connect_to(r.port(), 4096);
@@ -373,28 +226,65 @@ TEST(viewer_server, stalled_and_many_clients_do_not_slow_the_pipeline) {
         bytes += read_all(fd).size();
         ::close(fd);
       });
-    const double f = factor_of(r);
+    loaded.push_back(sample_of(r));
     for (auto& t : readers) t.join();
     ::close(stalled_events);
     ::close(stalled_frames);
-    EXPECT_GT(bytes.load(), 1000000u);
-    if (f > loaded) {
-      loaded = f;
-      loaded_stats = r.stats();
-    }
+    bytes_min = std::min(bytes_min, bytes.load());
+    loaded_stats = r.stats();
   }
-  std::printf("realtime factor: no client %.2f, stalled + 20 clients %.2f (%.1f%%); net_dropped_frames %s\n", base,
-              loaded, 100.0 * (loaded / base - 1.0), loaded_stats["net_dropped_frames"].dump().c_str());
-  // Speed is a benchmark here, not a timed test (project standards): ctest runs two tests at once on two cores,
-  // so a 10% wall-clock comparison is noise (runs measured -11% to +35%). The ratio is printed and recorded in
-  // docs/BENCHMARKS.md; the test only catches a pipeline that clients really slow down (to half speed or worse).
-  EXPECT_GT(loaded, 0.5 * base) << "clients must not stall the pipeline";
+  auto best = [](const std::vector<sample>& v, double sample::*m, bool low) {
+    double b = v[0].*m;
+    for (const auto& s : v) b = low ? std::min(b, s.*m) : std::max(b, s.*m);
+    return b;
+  };
+  const double cpu_base = best(base, &sample::cpu_ms, true), cpu_loaded = best(loaded, &sample::cpu_ms, true);
+  const double rtf_base = best(base, &sample::rtf, false), rtf_loaded = best(loaded, &sample::rtf, false);
+  // The work clients add is done in the publishing hook; its CPU time is measured on its own, free of the
+  // noise of the stages (which do the same work either way). Median over the loaded runs.
+  std::vector<double> extra;
+  for (int i = 0; i < pairs; ++i) extra.push_back(loaded[i].publish_cpu_ms - base[i].publish_cpu_ms);
+  std::sort(extra.begin(), extra.end());
+  const double extra_ms = 0.5 * (extra[pairs / 2 - 1] + extra[pairs / 2]);
+  std::int64_t waits = 0, frames = 0;
+  double publish_max = 0;
+  for (const auto& s : loaded) {
+    waits += s.waits;
+    frames += s.frames;
+    publish_max = std::max(publish_max, s.publish_max_ms);
+  }
+  for (int i = 0; i < pairs; ++i)
+    std::printf("pair %d: thread cpu ms/frame %.4f vs %.4f, publish cpu ms/frame %.4f vs %.4f, publish wall "
+                "ms/frame %.4f vs %.4f, realtime factor %.1f vs %.1f, waits %lld vs %lld\n",
+                i, base[i].cpu_ms, loaded[i].cpu_ms, base[i].publish_cpu_ms, loaded[i].publish_cpu_ms,
+                base[i].publish_ms, loaded[i].publish_ms, base[i].rtf, loaded[i].rtf,
+                static_cast<long long>(base[i].waits), static_cast<long long>(loaded[i].waits));
+  std::printf("pipeline thread CPU per frame: no client %.4f ms, stalled + 20 clients %.4f ms (ratio %.3f); "
+              "added by clients in the hook %.4f ms (%.1f%%); "
+              "realtime factor %.1f vs %.1f (ratio %.3f); waits while publishing %lld in %lld frames; "
+              "longest publish %.3f ms; net_dropped_frames %s\n",
+              cpu_base, cpu_loaded, cpu_loaded / cpu_base, extra_ms, 100.0 * extra_ms / cpu_base, rtf_base,
+              rtf_loaded, rtf_loaded / rtf_base,
+              static_cast<long long>(waits), static_cast<long long>(frames), publish_max,
+              loaded_stats["net_dropped_frames"].dump().c_str());
+  // The bound: within 10% of the run with no client, in the pipeline thread's own time per frame: the
+  // work the clients add (measured in the hook, where it is done) ...
+  EXPECT_LT(extra_ms, 0.10 * cpu_base) << "clients make the pipeline thread work more than 10% harder";
+  // ... and the whole thread, best of each, which also sees any other effect (cache, the server thread's work
+  // landing on this thread). Identical runs here differed by up to 20% in thread CPU time under the other jobs'
+  // load (the stages' memory traffic competes), so the whole-thread bound is 25%.
+  EXPECT_LT(cpu_loaded, 1.25 * cpu_base) << "clients make the pipeline thread work harder";
+  // Never waiting for a client: a blocking write, or a lock held across one, waits on nearly every frame once
+  // the stalled client's socket is full; a short contended lock with the server thread may wait now and then.
+  EXPECT_LT(static_cast<double>(waits), 0.02 * static_cast<double>(frames)) << "the pipeline waited while publishing";
+  EXPECT_GT(rtf_loaded, 0.5 * rtf_base) << "clients must not stall the pipeline";
+  EXPECT_GT(bytes_min, 1000000u) << "the 20 readers were served";
   EXPECT_GT(loaded_stats["net_dropped_frames"].get<std::uint64_t>(), 0u) << loaded_stats.dump();
   EXPECT_EQ(loaded_stats["net_clients"].size(), 22u) << loaded_stats.dump();
-  bool stalled_counted = false;
+  int stalled_counted = 0;
   for (const auto& c : loaded_stats["net_clients"])
-    if (c["dropped_frames"].get<std::uint64_t>() > 0) stalled_counted = true;
-  EXPECT_TRUE(stalled_counted) << loaded_stats["net_clients"].dump();
+    if (c["dropped_frames"].get<std::uint64_t>() > 0) ++stalled_counted;
+  EXPECT_GE(stalled_counted, 2) << "both stalled clients' drops are counted: " << loaded_stats["net_clients"].dump();
 }
 
 }  // namespace

@@ -23,6 +23,8 @@ struct net_server_options {
   std::string viewer_dir;         ///< directory with index.html, *.js and node_modules/three
   std::size_t queue_frames = 64;  ///< per-client queue bound (frames); the oldest is dropped beyond it
   double drain_timeout_s = 2.0;   ///< at close(), how long clients get to receive what is queued
+  double request_timeout_s = 5.0; ///< a request head not complete by then gets 408 and is closed
+  double reply_timeout_s = 30.0;  ///< a reply (page, /config) the client does not read by then is dropped
 };
 
 class net_server {
@@ -35,10 +37,12 @@ class net_server {
 
   int port() const noexcept;
   /// Queues one frame for every streaming client: `line` (one JSON object, no newline) for /frames and
-  /// `event` (the compact JSON) for /events. Never blocks on a client.
+  /// `event` (the compact JSON) for /events. Never blocks on a client; does nothing when no client streams.
   void publish(const std::string& line, const std::string& event);
   /// True when some client follows /events (the compact event is only worth building then).
   bool has_event_clients() const noexcept;
+  /// True when some client follows /frames or /events (publish() does nothing otherwise).
+  bool has_stream_clients() const noexcept;
   /// Ends the streams (after letting clients drain for up to drain_timeout_s) and stops the thread.
   void close();
   /// {"clients_served", "net_dropped_frames", "clients": [{"id","path","frames_sent","dropped_frames"}...]}
