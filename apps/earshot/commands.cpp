@@ -17,6 +17,7 @@
 #include "earshot/core/error.hpp"
 #include "earshot/default_config.hpp"
 #include "earshot/eval/eval.hpp"
+#include "earshot/eval/suite.hpp"
 #include "earshot/pipeline/run.hpp"
 #include "earshot/sim/scene.hpp"
 
@@ -84,11 +85,27 @@ int command_simulate(const simulate_args& a) {
 }
 
 int command_eval(const eval_args& a) {
+  if (!a.suite.empty()) {
+    eval::suite_options so;
+    so.scenes = a.scenes;
+    so.work_dir = a.work_dir;
+    const bool tty = isatty(STDERR_FILENO);
+    so.on_start = [tty](const std::string& scene, const std::string& array, int index, int total) {
+      if (tty) std::fprintf(stderr, "\r\x1b[K[%d/%d] %s x %s", index, total, scene.c_str(), array.c_str());
+    };
+    const auto rows = eval::run_suite(a.suite, a.configs, so);
+    if (tty) std::fprintf(stderr, "\r\x1b[K");
+    if (a.json)
+      std::cout << eval::suite_json(rows).dump(1) << "\n";
+    else
+      std::cout << eval::suite_table(rows);
+    return 0;
+  }
   const nlohmann::json truth = read_json_file(a.truth);
   std::ifstream est(a.estimates);
   if (!est) throw input_error(diagnostic{a.estimates, 0, 0, "", "", "cannot open the file (missing or unreadable)"});
   eval::options opt;
-  if (!a.config.empty()) opt.radii_m = load_settings(a.config).radii_m;
+  if (!a.configs.empty()) opt.radii_m = load_settings(a.configs.front()).radii_m;
   opt.azimuth_only = a.azimuth_only;
   opt.truth_name = a.truth;
   opt.estimates_name = a.estimates;
@@ -143,8 +160,11 @@ int command_demo(const demo_args& a, const std::atomic<bool>& stop) {
   std::filesystem::create_directories(a.output_dir);
   const std::string wav = a.output_dir + "/demo.wav", truth_path = a.output_dir + "/demo-truth.json",
                     out_path = a.output_dir + "/demo.jsonl";
-  std::cerr << "earshot demo: simulating the paper's third experiment (13 positions, 2.5 s each) ...\n";
   const sim::scene sc = sim::demo_scene();
+  std::fprintf(stderr,
+               "earshot demo: simulating the paper's third experiment in a reverberant office (%g x %g x %g m, "
+               "RT60 %g s, a fan; 13 positions, 2.5 s each) ...\n",
+               sc.room.size_m.x, sc.room.size_m.y, sc.room.size_m.z, sc.room.rt60_s);
   const sim::rendering r = sim::render(sc, s);
   sim::write_audio(wav, r.interleaved, r.num_channels, r.sample_rate_hz);
   {
@@ -185,6 +205,21 @@ int command_demo(const demo_args& a, const std::atomic<bool>& stop) {
   eval::options eo;
   eo.radii_m = s.radii_m;
   const auto rows = eval::per_position(r.truth, est, eo);
+  {
+    // The scene, as rendered: the office, the fan's place and level, and the noise.
+    const auto& room = r.truth["room"];
+    const auto& fan = r.truth["noise_sources"][0];
+    const auto& fp = fan["positions"][0];
+    const vec3 fan_at{fp["x"].get<double>(), fp["y"].get<double>(), fp["z"].get<double>()};
+    std::printf("\nScene: office %g x %g x %g m, RT60 %.2f s (wall absorption %.2f), the robot's head at %.1f m; "
+                "talker (speech-like) moved every 2.5 s among 13 positions 0.5-2.9 m away; fan at azimuth %.0f, "
+                "elevation %.0f, %.1f m, %.1f dB below the talker at the microphones; sensor noise %g dB below the "
+                "talker\n",
+                room["size"][0].get<double>(), room["size"][1].get<double>(), room["size"][2].get<double>(),
+                room["rt60"].get<double>(), room["absorption"].get<double>(), room["array"][2].get<double>(),
+                azimuth_deg(fan_at), elevation_deg(fan_at), norm(fan_at),
+                r.truth["sources"][0]["mic_level_db"].get<double>() - fan["mic_level_db"].get<double>(), sc.snr_db);
+  }
   std::cout << "\nError per position (estimate = the paper's two-step average; peak = the best grid point)\n";
   std::cout << eval::per_position_table(rows);
   std::ifstream est2(out_path);

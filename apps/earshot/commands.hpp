@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <string>
+#include <vector>
 
 namespace earshot::cli {
 
@@ -18,7 +19,10 @@ struct simulate_args {
   std::string config, scene, output, truth;
 };
 struct eval_args {
-  std::string truth, estimates, config;
+  std::string truth, estimates;
+  std::vector<std::string> configs;  ///< one with --truth (optional); one per array with --suite
+  std::string suite, work_dir;       ///< --suite DIR: render, run and score every scene for every config
+  std::vector<std::string> scenes;   ///< --scene NAME: a subset of the suite
   bool json = false, azimuth_only = false;
 };
 struct demo_args {

@@ -52,12 +52,23 @@ int main(int argc, char** argv) {
   sim_cmd->add_option("--truth", sim.truth, "Truth JSON to write")->required();
 
   eval_args ev;
-  auto* eval_cmd = app.add_subcommand("eval", "Score a run's output against a simulator truth");
-  eval_cmd->add_option("--truth", ev.truth, "Truth JSON from earshot simulate")->required();
-  eval_cmd->add_option("--estimates", ev.estimates, "JSON Lines from earshot run")->required();
-  eval_cmd->add_option("--config", ev.config, "Config of the run (enables the right-sphere share)");
+  auto* eval_cmd = app.add_subcommand(
+      "eval", "Score a run's output against a simulator truth, or render, run and score a scene suite (--suite)");
+  auto* truth_opt = eval_cmd->add_option("--truth", ev.truth, "Truth JSON from earshot simulate");
+  auto* estimates_opt = eval_cmd->add_option("--estimates", ev.estimates, "JSON Lines from earshot run");
+  eval_cmd->add_option("--config", ev.configs,
+                       "Config of the run (enables the right-sphere share); with --suite one per array, repeatable");
   eval_cmd->add_flag("--json", ev.json, "Machine-readable output");
-  eval_cmd->add_flag("--azimuth-only", ev.azimuth_only, "Score azimuth only (planar arrays: up/down ambiguity)");
+  auto* azimuth_opt =
+      eval_cmd->add_flag("--azimuth-only", ev.azimuth_only, "Score azimuth only (planar arrays: up/down ambiguity)");
+  auto* suite_opt = eval_cmd->add_option(
+      "--suite", ev.suite, "Folder of scene files: render each for every --config, run it, score it, one table");
+  eval_cmd->add_option("--scene", ev.scenes, "With --suite: only these scenes (file names without .scene), repeatable")
+      ->needs(suite_opt);
+  eval_cmd->add_option("--work-dir", ev.work_dir,
+                       "With --suite: keep the renderings, truths and runs here (default: a temporary folder, removed)")
+      ->needs(suite_opt);
+  suite_opt->excludes(truth_opt)->excludes(estimates_opt)->excludes(azimuth_opt);
 
   demo_args demo;
   auto* demo_cmd = app.add_subcommand("demo", "The embedded default: the paper's third experiment, simulated and localized");
@@ -100,7 +111,21 @@ int main(int argc, char** argv) {
       return command_run(run, stop_requested);
     }
     if (*sim_cmd) return command_simulate(sim);
-    if (*eval_cmd) return command_eval(ev);
+    if (*eval_cmd) {
+      if (ev.suite.empty() && (ev.truth.empty() || ev.estimates.empty())) {
+        std::cerr << "earshot eval: give --truth FILE and --estimates FILE, or --suite DIR with --config\n";
+        return 2;
+      }
+      if (ev.suite.empty() && ev.configs.size() > 1) {
+        std::cerr << "earshot eval: --config is given once with --truth (several only with --suite)\n";
+        return 2;
+      }
+      if (!ev.suite.empty() && ev.configs.empty()) {
+        std::cerr << "earshot eval: --suite needs at least one --config (an array)\n";
+        return 2;
+      }
+      return command_eval(ev);
+    }
     if (*plot_cmd) {
       if (plot.output.empty() && plot.png_dir.empty()) {
         std::cerr << "earshot plot: give --output report.html and/or --png DIR\n";

@@ -2,8 +2,6 @@
 #include "earshot/dsp/iir_bandpass.hpp"
 
 #include <cmath>
-#include <complex>
-#include <numbers>
 #include <stdexcept>
 
 namespace earshot {
@@ -27,23 +25,10 @@ iir_bandpass::iir_bandpass(double low_hz, double high_hz, double sample_rate_hz,
     throw std::invalid_argument("iir_bandpass: band_low_hz must be below band_high_hz");
   if (use_high_pass && !(low_hz < 0.49 * sample_rate_hz))
     throw std::invalid_argument("iir_bandpass: band_low_hz must be below the Nyquist frequency");
-  // RBJ cookbook biquads (bilinear transform of the analog prototype with the corner pre-warped).
+  // Bilinear-transform sections with the corner pre-warped (dsp/biquad.hpp).
   auto add = [&](double corner_hz, double q, bool high) {
-    const double w0 = 2.0 * std::numbers::pi * corner_hz / sample_rate_hz;
-    const double cw = std::cos(w0), alpha = std::sin(w0) / (2.0 * q);
-    const double a0 = 1.0 + alpha;
-    biquad b{};
-    if (high) {
-      b.b0 = (1.0 + cw) / 2.0 / a0;
-      b.b1 = -(1.0 + cw) / a0;
-    } else {
-      b.b0 = (1.0 - cw) / 2.0 / a0;
-      b.b1 = (1.0 - cw) / a0;
-    }
-    b.b2 = b.b0;
-    b.a1 = -2.0 * cw / a0;
-    b.a2 = (1.0 - alpha) / a0;
-    sections_.push_back(b);
+    sections_.push_back(
+        design_biquad(high ? biquad_kind::high_pass : biquad_kind::low_pass, corner_hz, sample_rate_hz, q));
   };
   if (use_high_pass)
     for (double q : butterworth4_q) add(low_hz, q, true);
@@ -62,15 +47,7 @@ void iir_bandpass::process(int channel, const float* in, float* out, std::size_t
   }
   for (std::size_t i = 0; i < n; ++i) {
     double x = static_cast<double>(in[i]);
-    for (std::size_t k = 0; k < num; ++k) {
-      const biquad& b = sections_[k];
-      double& s1 = st[2 * k];
-      double& s2 = st[2 * k + 1];
-      const double y = b.b0 * x + s1;
-      s1 = b.b1 * x - b.a1 * y + s2;
-      s2 = b.b2 * x - b.a2 * y;
-      x = y;
-    }
+    for (std::size_t k = 0; k < num; ++k) x = biquad_step(sections_[k], x, st[2 * k], st[2 * k + 1]);
     // In silence the state decays towards subnormal numbers, which are slow: once every state of the channel is
     // negligible, clear them all (checked per sample, so the output stays independent of how the input is cut
     // into blocks; clearing them together, not one by one, cannot start a limit cycle).
@@ -89,10 +66,9 @@ void iir_bandpass::reset() noexcept {
 }
 
 double iir_bandpass::magnitude_at(double freq_hz) const noexcept {
-  const std::complex<double> z1 = std::polar(1.0, -2.0 * std::numbers::pi * freq_hz / sample_rate_hz_);  // z^-1
-  std::complex<double> h = 1.0;
-  for (const biquad& b : sections_) h *= (b.b0 + b.b1 * z1 + b.b2 * z1 * z1) / (1.0 + b.a1 * z1 + b.a2 * z1 * z1);
-  return std::abs(h);
+  double h = 1.0;
+  for (const auto& b : sections_) h *= b.magnitude_at(freq_hz, sample_rate_hz_);
+  return h;
 }
 
 }  // namespace earshot

@@ -211,19 +211,29 @@ emission make_emission(const scene& sc, const source_spec& src, int id, std::siz
     case signal_kind::fan:
       sig = fan_noise(len, fs, seed);
       break;
+    case signal_kind::slam:
+      sig = slam_burst(len, fs, src.decay_s, seed);
+      break;
+    case signal_kind::tts:
     case signal_kind::file: {
-      try {
-        sig = read_first_channel(src.file, fs);
-      } catch (const input_error& e) {
-        std::vector<diagnostic> problems = e.problems();
-        for (auto& d : problems) {
-          d.key_path = source_path(id) + ".file";
-          d.value = src.file;
-          if (d.file.empty() || d.file == src.file) d.file = sc.source_file;
+      if (src.signal == signal_kind::tts) {
+        const std::string shown = src.text.size() > 40 ? src.text.substr(0, 37) + "..." : src.text;
+        sig = tts_speech(src.text, src.voice, src.words_per_minute, fs,
+                         diagnostic{sc.source_file, src.line, src.column, source_path(id) + ".text", shown, ""});
+      } else {
+        try {
+          sig = read_first_channel(src.file, fs);
+        } catch (const input_error& e) {
+          std::vector<diagnostic> problems = e.problems();
+          for (auto& d : problems) {
+            d.key_path = source_path(id) + ".file";
+            d.value = src.file;
+            if (d.file.empty() || d.file == src.file) d.file = sc.source_file;
+          }
+          throw input_error(std::move(problems));
         }
-        throw input_error(std::move(problems));
       }
-      // Unit RMS over the file's own active parts.
+      // Unit RMS over the file's (or the speech's) own active parts.
       double sum = 0.0;
       std::size_t count = 0;
       for (const auto& [a, b] : active_intervals(sig, fs)) {
@@ -243,14 +253,18 @@ emission make_emission(const scene& sc, const source_spec& src, int id, std::siz
 
   const double gain = std::pow(10.0, src.level_db / 20.0);
   const double fade = std::max(1.0, std::min(edge_fade_s * fs, static_cast<double>(len) / 2.0));
+  // A slam starts from zero by its own 1 ms attack: no fade-in, which would soften the impact.
+  const double fade_in = src.signal == signal_kind::slam ? 1.0 : fade;
   for (std::size_t k = 0; k < len; ++k) {
     const double kk = static_cast<double>(k) + 0.5;
-    const double env = ramp(kk / fade) * ramp((static_cast<double>(len) - kk) / fade);
+    const double env = ramp(kk / fade_in) * ramp((static_cast<double>(len) - kk) / fade);
     em.samples[em.begin + k] = static_cast<float>(gain * env * sig[k]);
   }
 
   const double start_s = static_cast<double>(em.begin) / fs, end_s = static_cast<double>(em.end) / fs;
-  if (src.signal == signal_kind::speech || src.signal == signal_kind::file) {
+  if (src.signal == signal_kind::slam) {
+    em.active.emplace_back(src.start_s, std::min(stop_s, src.start_s + slam_active_s(src.decay_s)));
+  } else if (src.signal == signal_kind::speech || src.signal == signal_kind::file || src.signal == signal_kind::tts) {
     std::vector<float> part(em.samples.begin() + static_cast<std::ptrdiff_t>(em.begin),
                             em.samples.begin() + static_cast<std::ptrdiff_t>(em.end));
     for (auto [a, b] : active_intervals(part, fs)) {

@@ -10,6 +10,7 @@
 #include <memory>
 #include <numbers>
 
+#include "earshot/dsp/biquad.hpp"
 #include "earshot/dsp/fft.hpp"
 #include "earshot/sim/scene.hpp"
 #include "sim_detail.hpp"
@@ -200,19 +201,8 @@ std::vector<float> room_impulse_response(const room_spec& given, vec3 s, vec3 m,
         }
     }
   if (room.highpass_hz > 0.0) {
-    const double k = std::tan(std::numbers::pi * room.highpass_hz / fs);
-    const double q = 1.0 / (1.0 + std::numbers::sqrt2 * k + k * k);
-    const double b0 = q, b1 = -2.0 * q, b2 = q;
-    const double a1 = 2.0 * (k * k - 1.0) * q, a2 = (1.0 - std::numbers::sqrt2 * k + k * k) * q;
-    double x1 = 0, x2 = 0, y1 = 0, y2 = 0;
-    for (float& v : h) {
-      const double y = b0 * v + b1 * x1 + b2 * x2 - a1 * y1 - a2 * y2;
-      x2 = x1;
-      x1 = v;
-      y2 = y1;
-      y1 = y;
-      v = static_cast<float>(y);
-    }
+    biquad_filter high_pass(design_biquad(biquad_kind::high_pass, room.highpass_hz, fs));
+    high_pass.process(h.data(), h.size());
   }
   return h;
 }

@@ -21,6 +21,7 @@ namespace earshot::sim {
 namespace {
 
 constexpr double max_duration_s = 3600.0;
+constexpr double demo_fan_level_db = -46.0;
 
 /// "source_12" with prefix "source_" -> 12; nullopt when the name is not prefix + a positive integer.
 std::optional<int> indexed_name(const std::string& name, const std::string& prefix) {
@@ -237,20 +238,56 @@ parsed_position read_position(reader& rd, const config::node& block, const std::
 void read_source(reader& rd, const config::node& block, const std::string& path, int id, const std::string& base_dir,
                  double duration_s, scene& sc) {
   const auto e = rd.check_block(
-      block, path, {"signal", "tone_hz", "file", "level_db", "motion", "hop_s", "start_s", "stop_s", "role"},
+      block, path, {"signal", "tone_hz", "file", "level_db", "motion", "hop_s", "start_s", "stop_s", "role", "decay_s", "text",
+                        "voice", "words_per_minute"},
       {"position"});
   source_spec src;
   src.id = id;
+  src.line = block.line;
+  src.column = block.column;
   auto sub = [&](const std::string& name) { return path + "." + name; };
   if (const auto* n = key(e, "signal")) {
+    src.line = n->line;
+    src.column = n->column;
     if (const auto v = enum_value<signal_kind>(rd, *n, sub("signal"),
                                                {{"white", signal_kind::white},
                                                 {"pink", signal_kind::pink},
                                                 {"tone", signal_kind::tone},
                                                 {"speech", signal_kind::speech},
                                                 {"file", signal_kind::file},
-                                                {"fan", signal_kind::fan}}))
+                                                {"fan", signal_kind::fan},
+                                                {"slam", signal_kind::slam},
+                                                {"tts", signal_kind::tts}}))
       src.signal = *v;
+  }
+  if (const auto* n = key(e, "decay_s"))
+    if (const auto v = rd.number(*n, sub("decay_s"), "a decay time in s (60 dB), in [0.005, 1]",
+                                 [](double x) { return x >= 0.005 && x <= 1.0; }))
+      src.decay_s = *v;
+  if (const auto* n = key(e, "voice")) {
+    const bool ok = !n->value.empty() && std::all_of(n->value.begin(), n->value.end(), [](char c) {
+      return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' || c == '_' ||
+             c == '+' || c == '/';
+    });
+    if (ok)
+      src.voice = n->value;
+    else
+      rd.problem(*n, sub("voice"), "not a voice name; expected an espeak-ng voice such as en, en-us or en-gb+f3");
+  }
+  if (const auto* n = key(e, "words_per_minute"))
+    if (const auto v = rd.number(*n, sub("words_per_minute"), "a speaking rate in words per minute, in [80, 450]",
+                                 [](double x) { return x >= 80.0 && x <= 450.0; }))
+      src.words_per_minute = *v;
+  if (const auto* n = key(e, "text")) {
+    src.text = n->value;
+    if (src.signal == signal_kind::tts) {
+      src.line = n->line;
+      src.column = n->column;
+      if (std::all_of(n->value.begin(), n->value.end(), [](char c) { return c == ' ' || c == '\t'; }))
+        rd.problem(*n, sub("text"), "empty; expected the words to speak, e.g. text: \"Good morning.\"");
+    }
+  } else if (src.signal == signal_kind::tts) {
+    rd.problem(block, sub("text"), "missing; signal: tts needs text: \"words to speak\" (espeak-ng)");
   }
   if (const auto* n = key(e, "role"))
     if (const auto v = enum_value<bool>(rd, *n, sub("role"), {{"talker", false}, {"noise", true}})) src.noise = *v;
@@ -433,6 +470,10 @@ const char* to_string(signal_kind k) noexcept {
       return "file";
     case signal_kind::fan:
       return "fan";
+    case signal_kind::slam:
+      return "slam";
+    case signal_kind::tts:
+      return "tts";
   }
   return "?";
 }
@@ -542,9 +583,10 @@ vec3 position_at(const source_spec& src, double t_s) {
 
 scene demo_scene() {
   // The paper's third experiment (section 4): a transistor radio playing speech, moved every 2.5 s to one of 13
-  // marked positions around the robot head, on a pole at varied heights. The exact marks are not published; these
-  // spread over all azimuths, horizontal ranges 0.5-2.9 m (distances 0.5-3 m) and heights -0.4 to +0.6 m, in an
-  // order that walks around the robot with jumps across it.
+  // marked positions around the robot head, on a pole at varied heights, in a cluttered office. The exact marks are
+  // not published; these spread over all azimuths, horizontal ranges 0.5-2.9 m (distances 0.5-3 m) and heights
+  // -0.4 to +0.6 m, in an order that walks around the robot with jumps across it. The office (issue 6): a 7 x 6 x
+  // 3 m room with RT60 0.5 s, the robot's head at 1.2 m near the middle, and a PC fan under a desk.
   struct mark {
     double azimuth_deg, range_m, height_m;
   };
@@ -558,6 +600,11 @@ scene demo_scene() {
   sc.duration_s = 13 * 2.5;
   sc.seed = 20090513;
   sc.snr_db = 25.0;
+  sc.room.enabled = true;
+  sc.room.size_m = {7.0, 6.0, 3.0};
+  sc.room.rt60_s = 0.5;
+  sc.room.array_position_m = {3.6, 3.1, 1.2};
+  sc.room.array_yaw_deg = 15.0;
   source_spec src;
   src.id = 1;
   src.signal = signal_kind::speech;
@@ -569,6 +616,13 @@ scene demo_scene() {
     src.positions.push_back({0.0, {m.range_m * std::cos(a), m.range_m * std::sin(a), m.height_m}});
   }
   sc.sources.push_back(std::move(src));
+  source_spec fan;
+  fan.id = 2;
+  fan.signal = signal_kind::fan;
+  fan.noise = true;
+  fan.level_db = demo_fan_level_db;
+  fan.positions.push_back({0.0, from_spherical_deg(-70.0, -25.0, 2.0)});
+  sc.sources.push_back(std::move(fan));
   return sc;
 }
 

@@ -12,6 +12,7 @@
 #include <random>
 
 #include "earshot/core/error.hpp"
+#include "earshot/dsp/biquad.hpp"
 #include "earshot/sim/scene.hpp"
 
 namespace earshot::sim {
@@ -82,27 +83,13 @@ struct resonator {
   }
 };
 
-/// Second-order Butterworth high-pass or low-pass (bilinear transform).
+/// Second-order Butterworth high-pass or low-pass (dsp/biquad.hpp); set() keeps the state.
 struct biquad {
-  double b0 = 1, b1 = 0, b2 = 0, a1 = 0, a2 = 0, x1 = 0, x2 = 0, y1 = 0, y2 = 0;
+  biquad_filter f;
   void set(double cutoff_hz, double fs, bool high) {
-    const double k = std::tan(std::numbers::pi * cutoff_hz / fs);
-    const double q = std::numbers::sqrt2 / 2.0;
-    const double norm = 1.0 / (1.0 + k / q + k * k);
-    b0 = high ? norm : k * k * norm;
-    b1 = high ? -2.0 * norm : 2.0 * b0;
-    b2 = b0;
-    a1 = 2.0 * (k * k - 1.0) * norm;
-    a2 = (1.0 - k / q + k * k) * norm;
+    f.set(design_biquad(high ? biquad_kind::high_pass : biquad_kind::low_pass, cutoff_hz, fs));
   }
-  double step(double x) {
-    const double y = b0 * x + b1 * x1 + b2 * x2 - a1 * y1 - a2 * y2;
-    x2 = x1;
-    x1 = x;
-    y2 = y1;
-    y1 = y;
-    return y;
-  }
+  double step(double x) { return f.step(x); }
 };
 
 /// Raised-cosine ramp: 0 at u <= 0, 1 at u >= 1.
@@ -193,19 +180,8 @@ std::vector<float> fan_noise(std::size_t num_samples, double sample_rate_hz, std
   // rushing of the air; tonal part: the blade-pass frequency (100 Hz) and harmonics, random phases.
   std::vector<float> x = pink_noise(num_samples, sample_rate_hz, derive_seed(seed, 1));
   const double fc = std::min(2000.0, 0.4 * sample_rate_hz);
-  const double k = std::tan(std::numbers::pi * fc / sample_rate_hz);
-  const double norm_ = 1.0 / (1.0 + std::numbers::sqrt2 * k + k * k);
-  const double b0 = k * k * norm_, b1 = 2.0 * b0, b2 = b0;
-  const double a1 = 2.0 * (k * k - 1.0) * norm_, a2 = (1.0 - std::numbers::sqrt2 * k + k * k) * norm_;
-  double x1 = 0, x2 = 0, y1 = 0, y2 = 0;
-  for (float& v : x) {
-    const double y = b0 * v + b1 * x1 + b2 * x2 - a1 * y1 - a2 * y2;
-    x2 = x1;
-    x1 = v;
-    y2 = y1;
-    y1 = y;
-    v = static_cast<float>(y);
-  }
+  biquad_filter low_pass(design_biquad(biquad_kind::low_pass, fc, sample_rate_hz));
+  low_pass.process(x.data(), x.size());
   normalize_rms(x);
   rng r(derive_seed(seed, 2));
   const double tonal_rms = std::pow(10.0, -6.0 / 20.0);
@@ -221,6 +197,47 @@ std::vector<float> fan_noise(std::size_t num_samples, double sample_rate_hz, std
       x[n] += static_cast<float>(a0 / h * std::sin(w * static_cast<double>(n) + phase));
   }
   normalize_rms(x);
+  return x;
+}
+
+namespace {
+constexpr double slam_attack_s = 0.001;
+}  // namespace
+
+double slam_active_s(double decay_s) noexcept { return slam_attack_s + decay_s * 40.0 / 60.0; }
+
+std::vector<float> slam_burst(std::size_t num_samples, double sample_rate_hz, double decay_s, std::uint64_t seed) {
+  // A door slam: the impact excites the panel and the frame broadly (a noise burst whose spectrum falls above
+  // about 1.5 kHz, as a heavy panel's does) and rings in a few low plate modes; both decay together, 60 dB in
+  // decay_s. The attack is 1 ms (raised cosine): an impact, not a click of one sample.
+  const double fs = sample_rate_hz;
+  std::vector<float> x(num_samples, 0.0f);
+  const double tau = decay_s / std::log(1000.0);  // amplitude e-folding time: 60 dB in decay_s
+  const auto length = std::min(num_samples, static_cast<std::size_t>(std::ceil((slam_attack_s + decay_s * 80.0 / 60.0) * fs)));
+  rng r(seed);
+  biquad_filter tilt(design_biquad(biquad_kind::low_pass, std::min(1500.0, 0.4 * fs), fs, 0.5));
+  constexpr double mode_hz[3] = {95.0, 160.0, 260.0};
+  constexpr double mode_gain[3] = {0.35, 0.25, 0.15};
+  double mode_phase[3];
+  for (double& p : mode_phase) p = two_pi * r.uniform();
+  const double attack = slam_attack_s * fs;
+  for (std::size_t n = 0; n < length; ++n) {
+    const double t = static_cast<double>(n) / fs;
+    const double env = ramp((static_cast<double>(n) + 0.5) / attack) * std::exp(-std::max(0.0, t - slam_attack_s) / tau);
+    const double white = r.gaussian();
+    double v = 0.5 * white + tilt.step(white) * 1.5;
+    for (int k = 0; k < 3; ++k)
+      if (mode_hz[k] < fs / 2.0) v += mode_gain[k] * std::numbers::sqrt2 * std::sin(two_pi * mode_hz[k] * t + mode_phase[k]);
+    x[n] = static_cast<float>(env * v);
+  }
+  // Unit RMS over the active part (envelope within 40 dB of its peak).
+  const auto active = std::min(length, static_cast<std::size_t>(std::ceil(slam_active_s(decay_s) * fs)));
+  double sum = 0.0;
+  for (std::size_t n = 0; n < active; ++n) sum += static_cast<double>(x[n]) * x[n];
+  if (sum > 0.0) {
+    const double g = 1.0 / std::sqrt(sum / static_cast<double>(active));
+    for (float& v : x) v = static_cast<float>(v * g);
+  }
   return x;
 }
 

@@ -32,6 +32,9 @@ constexpr double prune = 1e-7;            // association options below this shar
 // talker's pause between phrases (up to about 0.8 s) does not make the next phrase look like a new source.
 constexpr double p0 = 0.75;
 constexpr float max_existence = 0.95f;
+// The existence's cap and the removal hold scale with the time a track's source has been observed, up to this
+// (tracker.hpp, "Life of a track"): the evidence that a track is a lasting source, not a burst and its echoes.
+constexpr double mature_s = 1.0;
 constexpr float activity_stay = 0.9f;  // P(A^t | A^{t-1}) = P(not A^t | not A^{t-1})
 constexpr double new_track_threshold = 0.5;
 constexpr float tentative_drop = 0.25f;
@@ -114,6 +117,7 @@ void tracker::spawn(filter& f, vec3 at) noexcept {
   f.confirmed = false;
   f.id = 0;
   f.observed_frames = 1;
+  f.observed_s = dt_;
   f.low_s = 0;
   f.existence = 0.5f;
   f.activity = 0.5f;
@@ -287,7 +291,10 @@ void tracker::update_weights(filter& f, int slot) noexcept {
   // Existence (eq. 23), activity (eqs. 24-25).
   const double e = f.existence;
   const double e_new = pj + (1.0 - pj) * p0 * e / (1.0 - (1.0 - p0) * e);
-  f.existence = std::min(static_cast<float>(e_new), max_existence);
+  if (pj > 0.5) f.observed_s += dt_;
+  const double max_odds = max_existence / (1.0 - max_existence) * std::min(1.0, f.observed_s / mature_s);
+  const double cap = std::max(static_cast<double>(remove_level), max_odds / (1.0 + max_odds));
+  f.existence = static_cast<float>(std::min(e_new, cap));
   const double a_pred = f.activity;  // already predicted in process()
   const double pc = std::clamp(pj, 0.01, 0.99);
   f.activity = static_cast<float>(1.0 / (1.0 + (1.0 - a_pred) / a_pred * (1.0 - pc) / pc));
@@ -380,7 +387,8 @@ void tracker::process(const potential_set& obs, track_set& out) noexcept {
       }
     } else {
       f.low_s = f.existence < remove_level ? f.low_s + dt_ : 0.0;
-      if (f.low_s >= remove_after_s_ - 1e-9) f.used = false;
+      const double hold = remove_after_s_ * std::min(1.0, f.observed_s / mature_s);
+      if (f.low_s >= hold - 1e-9) f.used = false;
     }
   }
 

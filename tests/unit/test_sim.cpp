@@ -580,7 +580,14 @@ TEST(sim, demo_scene_is_the_papers_third_experiment) {
   const scene sc = demo_scene();
   EXPECT_DOUBLE_EQ(sc.duration_s, 32.5);
   EXPECT_DOUBLE_EQ(sc.snr_db, 25.0);
-  ASSERT_EQ(sc.sources.size(), 1u);
+  // In a reverberant office (issue 6): RT60 0.5 s, a fan (role: noise) at a fixed point.
+  EXPECT_TRUE(sc.room.enabled);
+  EXPECT_DOUBLE_EQ(sc.room.rt60_s, 0.5);
+  ASSERT_EQ(sc.sources.size(), 2u);
+  EXPECT_EQ(sc.sources[1].signal, signal_kind::fan);
+  EXPECT_TRUE(sc.sources[1].noise);
+  EXPECT_EQ(sc.sources[1].motion, motion_kind::fixed);
+  EXPECT_FALSE(sc.sources[0].noise);
   const auto& src = sc.sources[0];
   EXPECT_EQ(src.signal, signal_kind::speech);
   EXPECT_EQ(src.motion, motion_kind::hop);
@@ -602,6 +609,12 @@ TEST(sim, demo_scene_is_the_papers_third_experiment) {
   const auto& changes = r.truth["sources"][0]["changes"];
   ASSERT_EQ(changes.size(), 12u);
   for (std::size_t j = 0; j < 12; ++j) EXPECT_NEAR(changes[j].get<double>(), 2.5 * static_cast<double>(j + 1), 1e-9);
+  // Every position fits in the room (render() would throw otherwise); the fan is well below the talker.
+  EXPECT_NEAR(r.truth["room"]["rt60"].get<double>(), 0.5, 1e-6);
+  const double talker_db = r.truth["sources"][0]["mic_level_db"].get<double>();
+  const double fan_db = r.truth["noise_sources"][0]["mic_level_db"].get<double>();
+  EXPECT_GT(talker_db - fan_db, 10.0);
+  EXPECT_LT(talker_db - fan_db, 25.0);
 }
 
 TEST(sim, example_scenes_load) {

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 // A streaming IIR band-pass for multichannel audio in the time domain: a 4th-order Butterworth high-pass at
-// low_hz followed by a 4th-order Butterworth low-pass at high_hz (each two biquads, bilinear transform with
-// pre-warped corners, so the response is -3 dB at each corner and falls at 24 dB/octave outside the band).
+// low_hz followed by a 4th-order Butterworth low-pass at high_hz (each two biquads of dsp/biquad.hpp, bilinear
+// transform with pre-warped corners, so the response is -3 dB at each corner and falls at 24 dB/octave outside the band).
 // low_hz <= 0 leaves out the high-pass; high_hz at or above 0.49 * sample rate leaves out the low-pass.
 // State is kept per channel in double precision, so blocks of any size can follow each other: the output does not
 // depend on how the input was cut. Used by JACK's filtered pass-through (capture/jack_source.hpp).
@@ -10,6 +10,8 @@
 
 #include <cstddef>
 #include <vector>
+
+#include "earshot/dsp/biquad.hpp"
 
 namespace earshot {
 
@@ -29,10 +31,7 @@ class iir_bandpass {
   std::size_t num_sections() const noexcept { return sections_.size(); }
 
  private:
-  struct biquad {
-    double b0, b1, b2, a1, a2;  // normalized: a0 = 1
-  };
-  std::vector<biquad> sections_;
+  std::vector<biquad_coefficients> sections_;
   std::vector<double> state_;  // per channel, per section: s1, s2 (transposed direct form II)
   int num_channels_;
   double sample_rate_hz_;

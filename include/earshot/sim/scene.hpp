@@ -16,11 +16,12 @@
 #include <nlohmann/json.hpp>
 
 #include "earshot/config/settings.hpp"
+#include "earshot/core/error.hpp"
 #include "earshot/core/geometry.hpp"
 
 namespace earshot::sim {
 
-enum class signal_kind { white, pink, tone, speech, file, fan };
+enum class signal_kind { white, pink, tone, speech, file, fan, slam, tts };
 enum class motion_kind { fixed, hop, path };
 
 struct waypoint {
@@ -42,6 +43,11 @@ struct source_spec {
   double stop_s = -1.0;  ///< < 0: until the end of the scene
   bool noise = false;    ///< role: noise (a fan, ...): rendered like any source, listed in truth "noise_sources",
                          ///< not "sources", and left out of the power that snr_db refers to
+  double decay_s = 0.08;  ///< signal_kind::slam: time the burst takes to fall by 60 dB after its attack
+  std::string text;       ///< signal_kind::tts: the words espeak-ng speaks
+  std::string voice = "en";  ///< signal_kind::tts: espeak-ng voice (-v)
+  double words_per_minute = 160.0;  ///< signal_kind::tts: espeak-ng speed (-s)
+  int line = 0, column = 0;  ///< where `signal:` (or the source block) is in the scene file, for render-time errors
 };
 
 /// A shoebox room (image-source method, docs/scene.md "Rooms"). Room coordinates: one corner at the origin, walls
@@ -141,6 +147,20 @@ std::uint64_t derive_seed(std::uint64_t seed, std::uint64_t stream) noexcept;
 std::vector<float> white_noise(std::size_t num_samples, std::uint64_t seed);
 /// Pink (1/f) noise, Voss-McCartney, flat per octave from about 20 Hz to fs/2; exactly unit RMS.
 std::vector<float> pink_noise(std::size_t num_samples, double sample_rate_hz, std::uint64_t seed);
+
+/// A door slam (signal_kind::slam): a short broadband burst with a 1 ms raised-cosine attack and an exponential
+/// decay that falls by 60 dB in decay_s, the impact's broadband noise (tilted towards low frequencies, as a
+/// panel's impact is) plus three damped low panel modes; the burst is unit RMS over the interval where its
+/// envelope is within 40 dB of the peak (slam_active_s), and exactly zero once the envelope is 80 dB down.
+std::vector<float> slam_burst(std::size_t num_samples, double sample_rate_hz, double decay_s, std::uint64_t seed);
+/// The length (s) of a slam's active part: attack plus the time its envelope takes to fall by 40 dB.
+double slam_active_s(double decay_s) noexcept;
+
+/// Speech from espeak-ng (signal_kind::tts): runs `espeak-ng -v voice -s wpm -w TMP.wav text` and reads the WAV
+/// resampled to sample_rate_hz (read_first_channel). Throws input_error naming `where` (file, line, key path)
+/// when espeak-ng is missing or fails.
+std::vector<float> tts_speech(const std::string& text, const std::string& voice, double words_per_minute,
+                              double sample_rate_hz, const diagnostic& where);
 
 /// Fan noise: pink noise through a low-pass (second order, 800 Hz) plus blade-pass harmonics (100 Hz and its
 /// first five multiples, 1/k amplitudes, together 6 dB below the broadband part), stationary; exactly unit RMS.

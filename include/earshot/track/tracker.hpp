@@ -39,7 +39,11 @@
 // included; it is dropped if its existence falls below 0.25 before. A confirmed track is removed once its
 // existence has stayed below 0.5 for tracker.remove_after_s. With the defaults (50 ms hop) an unobserved track
 // is removed 0.9 s after its last observation: a talker's pauses (up to about 0.8 s) keep their track, a source
-// that stops loses it within 1 s. At most tracker.max_sources tracks (tentative included) are held.
+// that stops loses it within 1 s. That hold is earned by evidence (as in track-score track management): the cap
+// on the existence (its odds, 19 at most) and the time below 0.5 before removal both grow in proportion to the
+// time the source has been observed, reaching their full values after 1 s of observation. A track built on a
+// few frames, such as the reflections that follow a door slam for 0.2-0.4 s, is removed about 0.5 s after its
+// last observation instead of 0.9 s. At most tracker.max_sources tracks (tentative included) are held.
 // Reported position: the particles' weighted mean direction at the distance 1 / (weighted mean of 1/r); velocity:
 // the weighted mean velocity.
 //
@@ -89,6 +93,7 @@ class tracker {
     bool used = false, confirmed = false;
     std::int64_t id = 0;
     int observed_frames = 0;
+    double observed_s = 0;  // time in frames where this source was observed (P_j > 0.5): its evidence
     double low_s = 0;  // time existence has been below the removal level
     float existence = 0, activity = 0, observed = 0;
     std::vector<float> px, py, pz, vx, vy, vz, w;
