@@ -34,8 +34,16 @@ void BM_forward_ffts_floor(benchmark::State& st) {
 }
 BENCHMARK(BM_forward_ffts_floor)->Unit(benchmark::kMicrosecond);
 
+/// Benchmarks taking an argument run with filter.noise_reduction off (0) and on (1): the cost of noise reduction
+/// (MCRA, reverberation estimate and SNR weight in the filter; the per-pair noise cross-spectrum in the beamformer).
+settings roman_nr(const benchmark::State& st) {
+  settings s = roman();
+  s.noise_reduction = st.range(0) != 0;
+  return s;
+}
+
 void BM_stft_and_filter(benchmark::State& st) {
-  const settings s = roman();
+  const settings s = roman_nr(st);
   stft t(s.num_channels, s.frame_samples);
   band_filter b(s);
   spectra sp(s.num_channels, s.frame_samples / 2 + 1);
@@ -46,10 +54,10 @@ void BM_stft_and_filter(benchmark::State& st) {
     benchmark::DoNotOptimize(sp.bins[7]);
   }
 }
-BENCHMARK(BM_stft_and_filter)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_stft_and_filter)->ArgName("nr")->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 void BM_srp_frequency(benchmark::State& st) {
-  const settings s = roman();
+  const settings s = roman_nr(st);
   sphere_grid g(s.radii_m, s.recursion_depth);
   tdoa_table tdoa(g, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
   stft t(s.num_channels, s.frame_samples);
@@ -57,6 +65,7 @@ void BM_srp_frequency(benchmark::State& st) {
   spectra sp(s.num_channels, s.frame_samples / 2 + 1);
   t.process(noise_frame(s), sp);
   b.process(sp);
+  std::fill(sp.presence.begin(), sp.presence.end(), 0.5f);  // the noise cross-spectra are updated every frame
   srp_frequency srp(s, tdoa);
   energy_map m(g.num_points());
   for (auto _ : st) {
@@ -65,7 +74,7 @@ void BM_srp_frequency(benchmark::State& st) {
   }
   st.counters["points"] = static_cast<double>(g.num_points());
 }
-BENCHMARK(BM_srp_frequency)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_srp_frequency)->ArgName("nr")->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 void BM_post(benchmark::State& st) {
   const settings s = roman();
@@ -92,7 +101,7 @@ void BM_post(benchmark::State& st) {
 BENCHMARK(BM_post)->Unit(benchmark::kMicrosecond);
 
 void BM_whole_chain(benchmark::State& st) {
-  const settings s = roman();
+  const settings s = roman_nr(st);
   pipeline p(s);
   const audio_frame f = noise_frame(s);
   frame_result r;
@@ -101,7 +110,7 @@ void BM_whole_chain(benchmark::State& st) {
     benchmark::DoNotOptimize(r.peak_index);
   }
 }
-BENCHMARK(BM_whole_chain)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_whole_chain)->ArgName("nr")->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

@@ -13,9 +13,12 @@ namespace {
 
 double weighting_exponent(const settings& s) {
   switch (s.weighting) {
-    case weighting_kind::phat: return 1.0;
-    case weighting_kind::none: return 0.0;
-    case weighting_kind::phat_beta: return s.phat_beta;
+    case weighting_kind::phat:
+      return 1.0;
+    case weighting_kind::none:
+      return 0.0;
+    case weighting_kind::phat_beta:
+      return s.phat_beta;
   }
   return 1.0;
 }
@@ -31,17 +34,30 @@ double interpolation_kernel(double x, int half) {
 // Hann-windowed frames make neighbouring bins correlated: about 1.5 bins per independent one.
 constexpr double window_bin_correlation = 1.5;
 
+// Time constant of the noise cross-spectrum average: a fan or an air conditioner holds its cross-spectrum for
+// minutes, a talker or a test source that hops stays at one place for a second or less; 2 s averages ~80 frames
+// (estimation noise about 11 % of the noise's level per bin) and takes up only ~15-25 % of a source that stays
+// 0.6-1 s in one place while the presence detector misses it.
+constexpr double noise_cross_s = 2.0;
+// While the average fills (its weight below 0.5 s of frames), each frame counts at most 1/(0.5 s of frames): a
+// sound present from the first frame is not taken for noise at once, a fan there from the start is learnt in ~1 s.
+constexpr double noise_start_s = 0.5;
+
+constexpr float tiny = 1e-20f;
+
 }  // namespace
 
 spectral_weighting::spectral_weighting(const settings& s)
-    : num_channels_(s.num_channels), num_bins_(s.frame_samples / 2 + 1),
+    : num_channels_(s.num_channels),
+      num_bins_(s.frame_samples / 2 + 1),
       band_(band_bins(s.band_low_hz, s.band_high_hz, s.frame_samples, s.sample_rate_hz)),
       beta_(weighting_exponent(s)),
+      weighted_(s.noise_reduction),
       w_(static_cast<std::size_t>(num_channels_) * num_bins_),
       mag_(static_cast<std::size_t>(num_channels_) * num_bins_) {}
 
 void spectral_weighting::process(const spectra& in) noexcept {
-  constexpr float tiny = 1e-20f;
+  const float* wt = in.weight.data();
   for (int c = 0; c < num_channels_; ++c) {
     const cfloat* x = in.channel(c);
     const float* g = in.gain(c);
@@ -55,12 +71,12 @@ void spectral_weighting::process(const spectra& in) noexcept {
         continue;
       }
       const float f = beta_ == 1.0 ? g[k] / a : beta_ == 0.0 ? g[k] : g[k] / std::pow(a, static_cast<float>(beta_));
-      w[k] = x[k] * f;
-      m[k] = a * f;
+      w[k] = x[k] * (weighted_ ? f * std::sqrt(wt[k]) : f);  // W_i W_j* carries the SNR weight w once
+      m[k] = a * f;  // without the weight: S is the frame's largest possible sum
     }
   }
   // S = sum_k sum_{i<j} 2 m_i m_j = sum_k (sum m)^2 - sum m^2; the noise variance of an energy is
-  // 2 sum_k sum_{i<j} m_i^2 m_j^2 / S^2 (independent random phases), times the window's bin correlation.
+  // 2 sum_k sum_{i<j} |W_i|^2 |W_j|^2 / S^2 (independent random phases), times the window's bin correlation.
   double s = 0, v = 0;
   for (int k = band_.first; k <= band_.last; ++k) {
     double sum = 0, sum2 = 0, sum4 = 0;
@@ -70,21 +86,45 @@ void spectral_weighting::process(const spectra& in) noexcept {
       sum2 += m * m;
       sum4 += m * m * m * m;
     }
+    const double w2 = weighted_ ? static_cast<double>(wt[k]) * wt[k] : 1.0;
     s += sum * sum - sum2;
-    v += sum2 * sum2 - sum4;
+    v += w2 * (sum2 * sum2 - sum4);
   }
   scale_ = s;
   noise_sigma_ = s > 0 ? static_cast<float>(std::sqrt(window_bin_correlation * v) / s) : 0.0f;
 }
 
 srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
-    : num_channels_(s.num_channels), frame_samples_(s.frame_samples),
-      num_pairs_(static_cast<int>(tdoa.num_pairs())), pairs_(tdoa.pairs()), weighting_(s),
+    : num_channels_(s.num_channels),
+      frame_samples_(s.frame_samples),
+      num_pairs_(static_cast<int>(tdoa.num_pairs())),
+      num_bins_(s.frame_samples / 2 + 1),
+      pairs_(tdoa.pairs()),
+      band_(band_bins(s.band_low_hz, s.band_high_hz, s.frame_samples, s.sample_rate_hz)),
+      beta_(weighting_exponent(s)),
+      subtract_(s.noise_reduction && s.noise_subtraction),
+      weighting_(s),
+      noise_keep_(static_cast<float>(std::exp(-s.hop_ms / 1000.0 / noise_cross_s))),
+      mag_(static_cast<std::size_t>(num_channels_) * num_bins_, 0.0f),
+      root_(static_cast<std::size_t>(num_channels_) * num_bins_, 0.0f),
       ifft_(static_cast<std::size_t>(s.frame_samples), tdoa.num_pairs()),
-      max_lag_(static_cast<int>(std::ceil(tdoa.max_abs())) + 1), up_(s.interpolation), half_taps_(8),
-      row_(2 * max_lag_ * up_ + 2), num_points_(tdoa.num_points()), mics_(s.mics_array_frame()),
+      max_lag_(static_cast<int>(std::ceil(tdoa.max_abs())) + 1),
+      up_(s.interpolation),
+      half_taps_(8),
+      row_(2 * max_lag_ * up_ + 2),
+      num_points_(tdoa.num_points()),
+      mics_(s.mics_array_frame()),
       samples_per_m_(s.sample_rate_hz / s.speed_of_sound_m_s) {
   if (row_ > 65535) throw std::invalid_argument("array too large for the lag table (more than 65535 upsampled lags)");
+  if (mics_.size() > max_mics) throw std::invalid_argument("more than 64 microphones");
+  min_mass_ = static_cast<float>(std::max(1.0, noise_start_s * 1000.0 / s.hop_ms));
+  if (subtract_) {
+    noise_.assign(static_cast<std::size_t>(num_pairs_) * band_.count(), cfloat(0.0f, 0.0f));
+    mass_.assign(static_cast<std::size_t>(band_.count()), 0.0f);
+    rate_.assign(static_cast<std::size_t>(band_.count()), 0.0f);
+    residual_.assign(static_cast<std::size_t>(band_.count()), 0.0f);
+    noise_power_.assign(static_cast<std::size_t>(num_channels_) * band_.count(), 0.0f);
+  }
   kernel_.resize(static_cast<std::size_t>(up_) * 2 * half_taps_);
   for (int phase = 0; phase < up_; ++phase) {
     const double f = static_cast<double>(phase) / up_;
@@ -106,9 +146,20 @@ srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
 }
 
 void srp_frequency::process(const spectra& in, energy_map& out) noexcept {
+  if (subtract_)
+    cross_spectra_cleaned(in);
+  else
+    cross_spectra(in);
+  ifft_.execute();
+  upsample();
+  recompute(out);
+  out.noise_sigma = noise_sigma_;
+}
+
+void srp_frequency::cross_spectra(const spectra& in) noexcept {
+  // Y = W_i W_j* from the per-channel weighted spectra (W carries sqrt(w), so Y carries the SNR weight once).
   weighting_.process(in);
-  const int num_bins = frame_samples_ / 2 + 1;
-  const bin_range band = weighting_.band();
+  const int num_bins = num_bins_;
   // FFTW's c2r overwrites its input, so the bins outside the band are cleared every frame (measured: cheaper
   // than a plan with FFTW_PRESERVE_INPUT, which doubled the inverse transforms' time).
   cfloat* y = ifft_.input();
@@ -117,9 +168,119 @@ void srp_frequency::process(const spectra& in, energy_map& out) noexcept {
     const cfloat* wi = weighting_.channel(pairs_[static_cast<std::size_t>(q)].first);
     const cfloat* wj = weighting_.channel(pairs_[static_cast<std::size_t>(q)].second);
     cfloat* yq = y + static_cast<std::size_t>(q) * num_bins;
-    for (int k = band.first; k <= band.last; ++k) yq[k] = wi[k] * std::conj(wj[k]);
+    for (int k = band_.first; k <= band_.last; ++k) yq[k] = wi[k] * std::conj(wj[k]);
   }
-  ifft_.execute();
+  scale_ = weighting_.scale();
+  noise_sigma_ = weighting_.noise_sigma();
+}
+
+void srp_frequency::cross_spectra_cleaned(const spectra& in) noexcept {
+  const int num_bins = num_bins_;
+  const bin_range band = band_;
+  const float* wt = in.weight.data();
+  // Per channel: |X_i| and |X_i|^(1 - beta).
+  for (int c = 0; c < num_channels_; ++c) {
+    const cfloat* x = in.channel(c);
+    float* m = mag_.data() + static_cast<std::size_t>(c) * num_bins;
+    float* r = root_.data() + static_cast<std::size_t>(c) * num_bins;
+    for (int k = band.first; k <= band.last; ++k) {
+      m[k] = std::sqrt(std::norm(x[k]));
+      r[k] = beta_ == 1.0 ? 1.0f : beta_ == 0.0 ? m[k] : std::pow(m[k], static_cast<float>(1.0 - beta_));
+    }
+  }
+  // The noise cross-spectrum is an average weighted by the bins' noise-only probability 1 - p, with exponential
+  // forgetting (2 s): rate = (1 - p) / max(total weight so far, 0.5 s of frames).
+  if (subtract_) {
+    const float* p = in.presence.data();
+    for (int k = band.first; k <= band.last; ++k) {
+      const auto b = static_cast<std::size_t>(k - band.first);
+      const float absent = std::clamp(1.0f - p[k], 0.0f, 1.0f);
+      mass_[b] = noise_keep_ * mass_[b] + absent;
+      rate_[b] = absent / std::max(mass_[b], min_mass_);
+    }
+    // The noise's own power per channel, averaged the same way: the coherence of its cross-spectra.
+    for (int c = 0; c < num_channels_; ++c) {
+      const float* m = mag_.data() + static_cast<std::size_t>(c) * num_bins;
+      float* np = noise_power_.data() + static_cast<std::size_t>(c) * band.count();
+      for (int k = band.first; k <= band.last; ++k) {
+        const auto b = static_cast<std::size_t>(k - band.first);
+        np[b] += rate_[b] * (m[k] * m[k] - np[b]);
+      }
+    }
+  }
+  // FFTW's c2r overwrites its input, so the bins outside the band are cleared every frame (measured: cheaper
+  // than a plan with FFTW_PRESERVE_INPUT, which doubled the inverse transforms' time).
+  cfloat* y = ifft_.input();
+  std::memset(static_cast<void*>(y), 0, sizeof(cfloat) * static_cast<std::size_t>(num_bins) * num_pairs_);
+  double s = 0, v = 0;
+  if (subtract_) std::fill(residual_.begin(), residual_.end(), 0.0f);
+  for (int q = 0; q < num_pairs_; ++q) {
+    const auto [i, j] = pairs_[static_cast<std::size_t>(q)];
+    const cfloat* xi = in.channel(i);
+    const cfloat* xj = in.channel(j);
+    const float* gi = in.gain(i);
+    const float* gj = in.gain(j);
+    const float* mi = mag_.data() + static_cast<std::size_t>(i) * num_bins;
+    const float* mj = mag_.data() + static_cast<std::size_t>(j) * num_bins;
+    const float* ri = root_.data() + static_cast<std::size_t>(i) * num_bins;
+    const float* rj = root_.data() + static_cast<std::size_t>(j) * num_bins;
+    cfloat* yq = y + static_cast<std::size_t>(q) * num_bins;
+    cfloat* nq = subtract_ ? noise_.data() + static_cast<std::size_t>(q) * band.count() : nullptr;
+    const float* npi = subtract_ ? noise_power_.data() + static_cast<std::size_t>(i) * band.count() : nullptr;
+    const float* npj = subtract_ ? noise_power_.data() + static_cast<std::size_t>(j) * band.count() : nullptr;
+    double sq = 0, vq = 0;
+    for (int k = band.first; k <= band.last; ++k) {
+      if (!(mi[k] > tiny) || !(mj[k] > tiny)) continue;
+      cfloat c = xi[k] * std::conj(xj[k]);
+      const float prod = mi[k] * mj[k];
+      const float amp = gi[k] * gj[k] * ri[k] * rj[k];  // |W_i W_j*|
+      float norm = prod;
+      if (nq != nullptr) {
+        const auto b = static_cast<std::size_t>(k - band.first);
+        const cfloat learnt = nq[b];
+        nq[b] = learnt + rate_[b] * (c - learnt);  // learnt after use: this frame is cleaned by the previous estimate
+        // Only the significant part of the estimate is removed: an average of M frames of incoherent noise keeps
+        // a random cross-spectrum of squared coherence ~1/M, which removed from every frame would leave the
+        // same random pattern in all of them. Shrunk by max(0, 1 - 1 / (M coh^2)), M = 2 x the average's weight
+        // (the effective frame count of an exponential average): ~1 for a fan, ~0 for sensor noise.
+        const float own = npi[b] * npj[b];
+        const float coh2 = own > 0.0f ? std::norm(learnt) / own : 0.0f;
+        const float frames = 2.0f * mass_[b];
+        const float keep = coh2 * frames > 1.0f ? 1.0f - 1.0f / (coh2 * frames) : 0.0f;
+        const cfloat n = learnt * keep;
+        c -= n;
+        const float noise = std::sqrt(std::norm(n));
+        norm = std::max(prod, noise);
+        // What is left of a removed coherent noise fluctuates with one sign in every pair (a single power
+        // |F(k)|^2 drives them all), with a magnitude of about its expectation |N|: kept per bin for sigma. The
+        // noise is taken as fully coherent (one source: X_i X_j* = H_i H_j* |F|^2 in every frame).
+        residual_[b] += wt[k] * amp * std::min(1.0f, std::sqrt(std::norm(learnt)) / norm);
+      }
+      if (!(amp > 0.0f)) continue;
+      const cfloat yv = c * (wt[k] * amp / norm);
+      yq[k] = yv;
+      sq += amp;
+      vq += std::norm(yv);
+    }
+    s += sq;
+    v += vq;
+  }
+  // S = sum over pairs and bins of 2 A; the noise variance of an energy is 2 sum |Y|^2 / S^2 (independent random
+  // phases), times the window's bin correlation. The residual of a removed coherent noise is correlated across
+  // pairs: at the points its delays line up, the pairs' fluctuations add in amplitude, a variance of
+  // 4 (sum_q r_q)^2 per bin (r_q: the removed noise's share of Y_q, full coherence assumed) instead of the
+  // random-phase 2 sum_q |Y_q|^2. Both are counted (an upper bound). Without a subtracted noise (r = 0) this is
+  // the plain random-phase variance.
+  if (subtract_)
+    for (int k = band.first; k <= band.last; ++k) {
+      const double r = residual_[static_cast<std::size_t>(k - band.first)];
+      v += 2.0 * r * r;  // v is half the variance (see below)
+    }
+  scale_ = 2.0 * s;
+  noise_sigma_ = scale_ > 0 ? static_cast<float>(std::sqrt(window_bin_correlation * 2.0 * v) / scale_) : 0.0f;
+}
+
+void srp_frequency::upsample() noexcept {
   // Upsample lags [-max_lag_, max_lag_] of every pair's correlation: copy the lags the kernel reaches into a
   // straight buffer (negative lags sit at the end of the inverse FFT's output), then interpolate.
   const int n = frame_samples_;
@@ -143,12 +304,15 @@ void srp_frequency::process(const spectra& in, energy_map& out) noexcept {
       u[t] = acc;
     }
   }
-  recompute(out);
-  out.noise_sigma = weighting_.noise_sigma();
+}
+
+cfloat srp_frequency::noise_cross_spectrum(std::size_t q, int k) const noexcept {
+  if (!subtract_ || k < band_.first || k > band_.last || q >= static_cast<std::size_t>(num_pairs_)) return {0.0f, 0.0f};
+  return noise_[q * static_cast<std::size_t>(band_.count()) + static_cast<std::size_t>(k - band_.first)];
 }
 
 void srp_frequency::recompute(energy_map& out) noexcept {
-  const double scale = weighting_.scale();
+  const double scale = scale_;
   const float inv = scale > 0 ? static_cast<float>(1.0 / scale) : 0.0f;
   // Pair-major: the energy row stays in cache while each pair's small upsampled correlation is gathered.
   float* e = out.values.data();
@@ -165,13 +329,15 @@ void srp_frequency::recompute(energy_map& out) noexcept {
   for (std::size_t p = 0; p < num_points_; ++p) e[p] *= inv;
 }
 
+void srp_frequency::mic_delays(vec3 point, double* d) const noexcept {
+  for (std::size_t i = 0; i < mics_.size(); ++i) d[i] = norm(point - mics_[i]) * samples_per_m_;
+}
+
 bool srp_frequency::suppress(vec3 point, float width_samples) noexcept {
-  double d[64];
-  const std::size_t m = std::min<std::size_t>(mics_.size(), 64);
-  for (std::size_t i = 0; i < m; ++i) d[i] = norm(point - mics_[i]) * samples_per_m_;
+  double d[max_mics];
+  mic_delays(point, d);
   for (int q = 0; q < num_pairs_; ++q) {
-    const auto [i, j] = pairs_[static_cast<std::size_t>(q)];
-    const double centre = (d[i] - d[j] + max_lag_) * up_;
+    const double centre = lag_position(d, q);
     const int lo = std::max(0, static_cast<int>(std::ceil(centre - width_samples * up_)));
     const int hi = std::min(row_ - 1, static_cast<int>(std::floor(centre + width_samples * up_)));
     float* u = upsampled_.data() + static_cast<std::size_t>(q) * row_;
@@ -181,20 +347,17 @@ bool srp_frequency::suppress(vec3 point, float width_samples) noexcept {
 }
 
 float srp_frequency::energy_at(vec3 point) const noexcept {
-  double d[64];
-  const std::size_t m = std::min<std::size_t>(mics_.size(), 64);
-  for (std::size_t i = 0; i < m; ++i) d[i] = norm(point - mics_[i]) * samples_per_m_;
+  double d[max_mics];
+  mic_delays(point, d);
   float acc = 0.0f;
   for (int q = 0; q < num_pairs_; ++q) {
-    const auto [i, j] = pairs_[static_cast<std::size_t>(q)];
-    const double pos = (d[i] - d[j] + max_lag_) * up_;
+    const double pos = lag_position(d, q);
     const int i0 = std::clamp(static_cast<int>(std::floor(pos)), 0, row_ - 2);
     const float f = static_cast<float>(std::clamp(pos - i0, 0.0, 1.0));
     const float* u = upsampled_.data() + static_cast<std::size_t>(q) * row_;
     acc += u[i0] + f * (u[i0 + 1] - u[i0]);
   }
-  const double scale = weighting_.scale();
-  return scale > 0 ? static_cast<float>(acc / scale) : 0.0f;
+  return scale_ > 0 ? static_cast<float>(acc / scale_) : 0.0f;
 }
 
 float srp_frequency::correlation_at(std::size_t q, float tau) const noexcept {
@@ -202,14 +365,18 @@ float srp_frequency::correlation_at(std::size_t q, float tau) const noexcept {
   const int i0 = std::clamp(static_cast<int>(std::floor(pos)), 0, row_ - 2);
   const float f = static_cast<float>(pos - i0);
   const float* u = upsampled_.data() + q * static_cast<std::size_t>(row_);
-  const double scale = weighting_.scale();
+  const double scale = scale_;
   return scale > 0 ? static_cast<float>((u[i0] + f * (u[i0 + 1] - u[i0])) / scale) : 0.0f;
 }
 
 srp_time::srp_time(const settings& s, const sphere_grid& grid)
-    : num_channels_(s.num_channels), frame_samples_(s.frame_samples), weighting_(s),
+    : num_channels_(s.num_channels),
+      frame_samples_(s.frame_samples),
+      weighting_(s),
       ifft_(static_cast<std::size_t>(s.frame_samples), static_cast<std::size_t>(s.num_channels) * phases),
-      sum_(static_cast<std::size_t>(s.frame_samples)), num_points_(grid.num_points()), mics_(s.mics_array_frame()),
+      sum_(static_cast<std::size_t>(s.frame_samples)),
+      num_points_(grid.num_points()),
+      mics_(s.mics_array_frame()),
       samples_per_m_(s.sample_rate_hz / s.speed_of_sound_m_s) {
   shift_.resize(num_points_ * num_channels_);
   phase_.resize(num_points_ * num_channels_);
@@ -222,7 +389,8 @@ void srp_time::advances(vec3 point, std::int32_t* shift, std::uint8_t* phase) co
   double d[64];
   const int m = std::min(num_channels_, 64);
   double first = 1e300;
-  for (int i = 0; i < m; ++i) first = std::min(first, d[i] = norm(point - mics_[static_cast<std::size_t>(i)]) * samples_per_m_);
+  for (int i = 0; i < m; ++i)
+    first = std::min(first, d[i] = norm(point - mics_[static_cast<std::size_t>(i)]) * samples_per_m_);
   for (int i = 0; i < m; ++i) {
     const long eighths = std::lround((d[i] - first) * phases);
     shift[i] = static_cast<std::int32_t>(eighths / phases);
@@ -270,7 +438,8 @@ float srp_time::energy_from(const std::int32_t* shift, const std::uint8_t* phase
       self += static_cast<double>(v) * v;
     }
   }
-  for (int i = 0; i < n; ++i) energy += static_cast<double>(sum_[static_cast<std::size_t>(i)]) * sum_[static_cast<std::size_t>(i)];
+  for (int i = 0; i < n; ++i)
+    energy += static_cast<double>(sum_[static_cast<std::size_t>(i)]) * sum_[static_cast<std::size_t>(i)];
   return energy_scale_ > 0 ? static_cast<float>((energy - self) / (2.0 * energy_scale_)) : 0.0f;
 }
 

@@ -591,7 +591,10 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
 
   // --- filter{} ---
   {
-    const scanned f = open("filter", {{"band_low_hz", false}, {"band_high_hz", false}, {"noise_reduction", false}}, {});
+    const scanned f = open("filter",
+                          {{"band_low_hz", false}, {"band_high_hz", false}, {"noise_reduction", false},
+                           {"noise_subtraction", false}, {"reverb_rt60_s", false}},
+                          {});
     const bool low_ok = ck.number(
         f, "band_low_hz", st.band_low_hz, [](double v) { return v >= 0.0; }, "Hz, >= 0");
     const bool high_ok = ck.number(f, "band_high_hz", st.band_high_hz, positive(), "Hz, > 0");
@@ -613,9 +616,12 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
           ck.value_error(*high, "filter.band_high_hz", message);
       }
     }
-    int nr = 1;
+    int nr = st.noise_reduction ? 0 : 1, sub = st.noise_subtraction ? 0 : 1;
     ck.choice(f, "noise_reduction", {"on", "off"}, nr);
     st.noise_reduction = nr == 0;
+    ck.choice(f, "noise_subtraction", {"on", "off"}, sub);
+    st.noise_subtraction = sub == 0;
+    ck.number(f, "reverb_rt60_s", st.reverb_rt60_s, in_range(0.0, 10.0), "s, in [0, 10] (0: no reverberation term)");
   }
 
   // --- beamformer{} ---
@@ -810,6 +816,9 @@ std::string to_config_text(const settings& s) {
   o << "  band_low_hz: " << num(s.band_low_hz) << "  # Hz\n";
   o << "  band_high_hz: " << num(s.band_high_hz) << "  # Hz\n";
   o << "  noise_reduction: " << (s.noise_reduction ? "on" : "off") << "  # on | off\n";
+  o << "  noise_subtraction: " << (s.noise_subtraction ? "on" : "off")
+    << "  # on | off: the noise's cross-spectrum removed per pair (with noise_reduction)\n";
+  o << "  reverb_rt60_s: " << num(s.reverb_rt60_s) << "  # s, decay of the reverberation estimate, 0 = none\n";
   o << "}\n";
   const char* weighting = s.weighting == weighting_kind::phat   ? "phat"
                           : s.weighting == weighting_kind::none ? "none"

@@ -31,6 +31,8 @@ void stft::process(const audio_frame& in, spectra& out) noexcept {
   fft_.execute();
   std::memcpy(out.bins.data(), fft_.output(), sizeof(cfloat) * out.bins.size());
   std::fill(out.gains.begin(), out.gains.end(), 1.0f);
+  std::fill(out.weight.begin(), out.weight.end(), 1.0f);
+  std::fill(out.presence.begin(), out.presence.end(), 1.0f);
 }
 
 band_filter::band_filter(const settings& s)

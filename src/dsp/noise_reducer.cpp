@@ -9,20 +9,21 @@ namespace earshot {
 namespace {
 
 // At one frame per hop (50 ms by default); time constants are expressed in seconds and converted.
-constexpr double smoothing_s = 0.07;      // power smoothing before the minimum search
-constexpr double presence_s = 0.12;       // smoothing of the speech-presence indicator
-constexpr double noise_s = 0.6;           // noise averaging when no speech is present
-constexpr double minimum_window_s = 1.5;  // the minimum is searched over 1.5-3 s (two sub-windows)
-constexpr float presence_ratio = 5.0f;    // S / S_min above this: speech present (MCRA's delta)
-constexpr float decision_directed = 0.9f;
-constexpr float gate_snr = 1.0f;          // a-priori SNR (linear) below which a bin's gain is 0
+constexpr double smoothing_s = 0.07;       // power smoothing before the minimum search
+constexpr double presence_s = 0.12;        // smoothing of the speech-presence indicator
+constexpr double noise_s = 0.6;            // noise averaging when no speech is present
+constexpr double minimum_window_s = 1.5;   // the minimum is searched over 1.5-3 s (two sub-windows)
+constexpr float presence_ratio = 5.0f;     // S / S_min above this: speech present (MCRA's delta)
+constexpr float xi_min = 0.003f;           // -25 dB: the smallest a-priori SNR; every bin keeps a small vote
+constexpr float decision_directed = 0.7f;  // share of the previous frame in the a-priori SNR
 
 float coefficient(double tau_s, double hop_s) { return static_cast<float>(std::exp(-hop_s / tau_s)); }
 
 }  // namespace
 
 noise_reducer::noise_reducer(const settings& s, int first_bin, int last_bin)
-    : first_(first_bin), last_(last_bin),
+    : first_(first_bin),
+      last_(last_bin),
       window_frames_(std::max(4, static_cast<int>(std::lround(minimum_window_s * 1000.0 / s.hop_ms)))) {
   const auto n = static_cast<std::size_t>(std::max(0, last_ - first_ + 1));
   smoothed_.assign(n, 0.0f);
@@ -30,9 +31,12 @@ noise_reducer::noise_reducer(const settings& s, int first_bin, int last_bin)
   running_min_.assign(n, 0.0f);
   presence_.assign(n, 0.0f);
   noise_.assign(n, 0.0f);
-  prev_gain2_snr_.assign(n, 0.0f);
-  gain_.assign(n, 1.0f);
+  reverb_.assign(n, 0.0f);
+  excess_.assign(n, 0.0f);
+  clean_.assign(n, 0.0f);
   hop_s_ = s.hop_ms / 1000.0;
+  // A diffuse field decays by 60 dB per RT60: by 10^(-6 hop / RT60) in power over one hop.
+  reverb_decay_ = s.reverb_rt60_s > 0.0 ? static_cast<float>(std::pow(10.0, -6.0 * hop_s_ / s.reverb_rt60_s)) : 0.0f;
 }
 
 void noise_reducer::process(spectra& inout) noexcept {
@@ -42,12 +46,17 @@ void noise_reducer::process(spectra& inout) noexcept {
   const bool first = frames_ == 0;
   const bool reset = ++since_reset_ >= window_frames_;
   if (reset) since_reset_ = 0;
+  float* weight = inout.weight.data();
+  float* presence = inout.presence.data();
   for (int k = first_; k <= last_; ++k) {
     const auto i = static_cast<std::size_t>(k - first_);
     float p = 0.0f;
     for (int c = 0; c < channels; ++c) p += std::norm(inout.channel(c)[k]);
     p /= static_cast<float>(channels);
     p = std::max(p, 1e-30f);
+    // This frame is weighed against the noise estimated from the frames before it (MCRA's estimate is for the
+    // next frame): at an onset the update below already takes in part of the onset.
+    const float noise = first ? p : noise_[i];
     if (first) {
       smoothed_[i] = minimum_[i] = running_min_[i] = noise_[i] = p;
     } else {
@@ -63,13 +72,23 @@ void noise_reducer::process(spectra& inout) noexcept {
       const float a = a_d + (1.0f - a_d) * presence_[i];
       noise_[i] = a * noise_[i] + (1.0f - a) * p;
     }
-    const float gamma = p / std::max(noise_[i], 1e-30f);
-    const float xi = decision_directed * prev_gain2_snr_[i] + (1.0f - decision_directed) * std::max(gamma - 1.0f, 0.0f);
-    float g = xi / (1.0f + xi);
-    if (xi < gate_snr) g = 0.0f;
-    prev_gain2_snr_[i] = g * g * gamma;
-    gain_[i] = g;
-    for (int c = 0; c < channels; ++c) inout.gain(c)[k] *= g;
+    // The reverberant tail: what the previous frame held above the stationary noise, one hop later.
+    reverb_[i] = reverb_decay_ * excess_[i];
+    // Decision-directed a-priori SNR (Ephraim & Malah): the previous frame's clean-power estimate and this
+    // frame's excess over the noise. Taking most of it from the previous frame keeps the weight of a noise-only
+    // bin independent of this frame's periodogram, whose excess over its mean is what the noise subtraction
+    // leaves behind: a weight that grows with it would turn that zero-mean residual into a vote for the noise.
+    const float total = std::max(noise + reverb_[i], 1e-30f);
+    const float xi = std::max(
+        decision_directed * clean_[i] / total + (1.0f - decision_directed) * std::max(p / total - 1.0f, 0.0f), xi_min);
+    const float w = xi / (1.0f + xi);
+    weight[k] = w;
+    clean_[i] = w * w * p;
+    // Probability that the bin holds more than stationary noise, for learning the noise's cross-spectra: MCRA's
+    // speech presence, and where it has missed a sound (onsets, reverberant tails) the bin's excess over the
+    // noise estimate: the bin counts as noise only by lambda_n / P.
+    presence[k] = 1.0f - (1.0f - presence_[i]) * std::min(1.0f, noise / p);
+    excess_[i] = std::max(p - noise, 0.0f);
   }
   ++frames_;
 }

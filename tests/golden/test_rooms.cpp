@@ -96,14 +96,46 @@ TEST(Rooms, FanAloneIsNotASourceWithNoiseReduction) {
   }
 }
 
-TEST(Rooms, FanSixDbBelowTalkerWithNoiseReduction) {
-  // Fan 6 dB below the talker (at the mics): with noise reduction the talker's frames stay partly active.
-  // The target (talker wins in >= 80 % of its active frames) is not met yet (docs/ACCURACY.md "Rooms").
-  const std::string dir = temp_dir("rooms-fan6");
-  const auto r = suite_eval(dir, config_with(dir, "roman.conf", true), "rt05_fan6_talker.scene");
-  std::printf("fan 6 dB below, nr on: detection %.3f, estimate median %.1f deg\n", r["detection_rate"].get<double>(),
-              r["estimate"]["median_deg"].get<double>());
-  EXPECT_GE(r["detection_rate"].get<double>(), 0.4);
+TEST(Rooms, TalkerRt05Snr20Roman6WithNoiseReduction) {
+  // Target 1 with filter.noise_reduction on (SNR weight, reverberation estimate, noise cross-spectrum
+  // subtraction). Measured 1 / 2 / 3 m: median 0.63 / 0.93 / 3.34 deg, within 10 deg 0.980 / 0.947 / 0.973.
+  // The median meets the target (<= 2 deg) at 1 and 2 m (3 m: 4 deg guard, as without noise reduction); the share
+  // within 10 deg just misses 0.95 at 2 m (after long pauses the two-step average holds the cleaned noise
+  // frames): guarded at 0.9 (docs/ACCURACY.md "Rooms").
+  const std::string dir = temp_dir("rooms-talker-nr");
+  const std::string base = read_text(source_path("scenes/suite/rt05_snr20_talker.scene"));
+  for (const char* distance : {"1", "2", "3"}) {
+    std::string scene = base;
+    const auto at = scene.find("distance: 2 }");
+    ASSERT_NE(at, std::string::npos);
+    scene.replace(at, 13, std::string("distance: ") + distance + " }");
+    const auto r = simulate_run_eval(dir, config_with(dir, "roman.conf", true), scene);
+    const auto& e = r["estimate"];
+    std::printf("rt05 snr20 talker %s m roman6, noise reduction on: estimate median %.2f deg, within 10 deg %.3f\n",
+                distance, e["median_deg"].get<double>(), e["within_10_deg"].get<double>());
+    EXPECT_LE(e["median_deg"].get<double>(), std::string(distance) == "3" ? 4.0 : 2.0) << distance;
+    EXPECT_GE(e["within_10_deg"].get<double>(), 0.9) << distance;
+  }
+}
+
+/// The talker's share of its scored frames with the estimate within 10 deg, with a fan `scene` at some level.
+double talker_wins(const std::string& dir, bool noise_reduction, const std::string& scene) {
+  const auto r = suite_eval(dir, config_with(dir, "roman.conf", noise_reduction), scene);
+  const double w = r["estimate"]["within_10_deg"].get<double>();
+  std::printf("%s, noise reduction %s: estimate within 10 deg of the talker %.3f, median %.1f deg, detection %.3f\n",
+              scene.c_str(), noise_reduction ? "on" : "off", w, r["estimate"]["median_deg"].get<double>(),
+              r["detection_rate"].get<double>());
+  return w;
+}
+
+TEST(Rooms, TalkerWinsOverAFanWithNoiseReduction) {
+  // Target 2: a fan 6 dB (rt05_fan6_talker: 7 dB at the mics) and 2 dB below the talker. Without noise reduction
+  // plain PHAT loses every frame to the fan; with it the fan's cross-spectrum is removed. Met at 6 dB (>= 0.8,
+  // measured 0.845); at 2 dB not yet (measured 0.587): guarded at 0.5.
+  const std::string dir = temp_dir("rooms-fan-talker");
+  EXPECT_GE(talker_wins(dir, true, "rt05_fan6_talker.scene"), 0.8);
+  EXPECT_GE(talker_wins(dir, true, "rt05_fan2_talker.scene"), 0.5);
+  EXPECT_LE(talker_wins(dir, false, "rt05_fan6_talker.scene"), 0.1);  // measured 0.012: the fan wins
 }
 
 }  // namespace

@@ -150,3 +150,20 @@ TEST(rt, pipeline_process_allocates_nothing_after_warm_up) {
   EXPECT_EQ(allocated, 0);
   EXPECT_TRUE(r.active);
 }
+
+TEST(rt, pipeline_with_noise_reduction_allocates_nothing_after_warm_up) {
+  earshot::settings s = earshot::test::config("roman.conf");
+  s.noise_reduction = true;  // MCRA, SNR weight, per-pair noise cross-spectra (issue 6)
+  earshot::pipeline p(s);
+  const earshot::audio_frame f = earshot::test::point_source_frame(s, {1.0, 0.5, 0.2}, 3);
+  earshot::frame_result r;
+  for (int i = 0; i < 3; ++i) p.process(f, r);
+  long allocated = 0;
+  {
+    allocation_guard g;
+    for (int i = 0; i < 25; ++i) p.process(f, r);
+    allocated = g.count();
+  }
+  EXPECT_EQ(allocated, 0);
+  EXPECT_TRUE(std::isfinite(r.peak_energy));
+}

@@ -5,8 +5,14 @@
 
 #include <cmath>
 #include <cstdio>
+#include <numbers>
+#include <random>
 
+#include "earshot/beam/grid.hpp"
+#include "earshot/beam/srp.hpp"
+#include "earshot/beam/tdoa.hpp"
 #include "earshot/dsp/noise_reducer.hpp"
+#include "earshot/post/post.hpp"
 #include "earshot/sim/scene.hpp"
 #include "support.hpp"
 
@@ -76,8 +82,10 @@ TEST(Room, Rt60BySchroederIntegrationWithin15Percent) {
       const auto h = room_impulse_response(room, {1.5, 3.6, 1.7}, {3.9, 2.1, 1.2}, fs, c, true);
       const double measured = schroeder_rt60(h);
       std::printf("rt60 target %.2f s (%s): absorption %.3f, measured %.3f s (%+.1f %%), %zu taps\n", target,
-                  formula == f::image ? "image" : formula == f::eyring ? "eyring" : "sabine", room_absorption(room), measured, 100.0 * (measured / target - 1.0),
-                  h.size());
+                  formula == f::image    ? "image"
+                  : formula == f::eyring ? "eyring"
+                                         : "sabine",
+                  room_absorption(room), measured, 100.0 * (measured / target - 1.0), h.size());
       if (formula == f::image) {
         EXPECT_NEAR(measured, target, 0.15 * target);
       }
@@ -137,7 +145,7 @@ TEST(Room, ReverberantSceneRendersTruthInArrayFrame) {
   EXPECT_THROW(render(sc, s), input_error);
 }
 
-TEST(NoiseReducer, RemovesStationaryNoiseKeepsAStrongBin) {
+TEST(NoiseReducer, StationaryNoiseGetsALowWeightAStrongOnsetAHighOne) {
   settings s = test::config("roman.conf");
   s.noise_reduction = true;
   const int bins = s.frame_samples / 2 + 1;
@@ -145,19 +153,169 @@ TEST(NoiseReducer, RemovesStationaryNoiseKeepsAStrongBin) {
   spectra sp(s.num_channels, bins);
   std::mt19937_64 rng(3);
   std::normal_distribution<float> g;
+  double noise_weight = 0.0, noise_presence = 0.0;
+  float onset_weight = 0.0f;
+  int counted = 0;
   for (int frame = 0; frame < 100; ++frame) {
     for (auto& b : sp.bins) b = cfloat(g(rng), g(rng));
-    if (frame >= 95)  // an onset: a tone that stays becomes noise within seconds (MCRA follows it)
-      for (int c = 0; c < s.num_channels; ++c) sp.channel(c)[100] = cfloat(30.0f, 0.0f);  // 30 dB above the noise
-    std::fill(sp.gains.begin(), sp.gains.end(), 1.0f);
+    if (frame >= 95)  // an onset: a tone 30 dB above the noise
+      for (int c = 0; c < s.num_channels; ++c) sp.channel(c)[100] = cfloat(30.0f, 0.0f);
+    std::fill(sp.weight.begin(), sp.weight.end(), 1.0f);
+    std::fill(sp.presence.begin(), sp.presence.end(), 1.0f);
     nr.process(sp);
+    if (frame == 95) onset_weight = sp.weight[100];
+    if (frame >= 60)
+      for (int k = 10; k <= 200; ++k)
+        if (k != 100) {
+          noise_weight += sp.weight[static_cast<std::size_t>(k)];
+          noise_presence += sp.presence[static_cast<std::size_t>(k)];
+          ++counted;
+        }
   }
-  double mean_gain = 0.0;
-  for (int k = 10; k <= 200; ++k) mean_gain += k == 100 ? 0.0 : sp.gain(0)[k];
-  EXPECT_LT(mean_gain / 190.0, 0.05);
-  EXPECT_GT(sp.gain(0)[100], 0.8f);  // measured 0.86 after 5 frames: the noise estimate starts to absorb the onset
+  EXPECT_LT(noise_weight / counted, 0.1);    // stationary noise: a soft weight near xi_min
+  EXPECT_GT(noise_weight / counted, 0.0);    // ... but never a gate: every bin keeps a vote
+  EXPECT_LT(noise_presence / counted, 0.3);  // and it is learnt as noise
+  EXPECT_GT(onset_weight, 0.95f);
+  // Four frames later the tone is still there, but the reverberation estimate counts most of it as the tail of
+  // the frames before (a steady sound after its onset weighs less; measured 0.54): still far above the noise.
+  EXPECT_GT(sp.weight[100], 0.3f);
+  EXPECT_GT(sp.presence[100], 0.9f);
   EXPECT_NEAR(nr.noise_power(50), 2.0f, 0.6f);  // E|X|^2 of the unit complex Gaussian per component
-  EXPECT_EQ(sp.gain(0)[5], 1.0f);                // outside the band: untouched
+  EXPECT_EQ(sp.weight[5], 1.0f);                // outside the band: untouched
+  EXPECT_EQ(sp.gains[5], 1.0f);                 // the band gains are the band filter's, not touched here
+}
+
+TEST(NoiseReducer, ReverberationEstimateDecaysByTheRt60PerHop) {
+  settings s = test::config("roman.conf");
+  s.reverb_rt60_s = 0.5;
+  noise_reducer nr(s, 10, 20);
+  // 60 dB per 0.5 s: 6 dB per 50 ms hop.
+  EXPECT_NEAR(10.0 * std::log10(nr.reverb_decay()), -6.0, 1e-4);
+  spectra sp(s.num_channels, s.frame_samples / 2 + 1);
+  auto fill = [&](float amplitude) {
+    for (auto& b : sp.bins) b = cfloat(amplitude, 0.0f);
+    nr.process(sp);
+  };
+  for (int i = 0; i < 40; ++i) fill(1.0f);         // noise: power 1
+  const float excess = 1e4f - nr.noise_power(15);  // what the loud frame will hold above the noise before it
+  fill(100.0f);                                    // a loud frame (40 dB above)
+  fill(1.0f);                                      // then silence: its tail is expected 6 dB below its excess
+  EXPECT_NEAR(nr.reverb_power(15) / excess, 0.2512f, 0.002f);
+  fill(1.0f);  // the tail of a tail: nothing above the noise was left, so no reverberation either
+  EXPECT_LT(nr.reverb_power(15), 0.01f * excess);
+  s.reverb_rt60_s = 0.0;
+  noise_reducer dry(s, 10, 20);
+  EXPECT_EQ(dry.reverb_decay(), 0.0f);
+}
+
+namespace {
+// X_c(k) = F(k) exp(-j 2 pi k d_c / n) of a point source at p (d_c: its delay to mic c in samples).
+void point_source(const settings& s, vec3 p, const std::vector<cfloat>& f, spectra& sp, bool add) {
+  const auto mics = s.mics_array_frame();
+  const double per_m = s.sample_rate_hz / s.speed_of_sound_m_s;
+  for (int c = 0; c < s.num_channels; ++c) {
+    const double d = norm(p - mics[static_cast<std::size_t>(c)]) * per_m;
+    for (int k = 0; k < sp.num_bins; ++k) {
+      const double a = -2.0 * std::numbers::pi * k * d / s.frame_samples;
+      const cfloat v =
+          f[static_cast<std::size_t>(k)] * cfloat(static_cast<float>(std::cos(a)), static_cast<float>(std::sin(a)));
+      sp.channel(c)[k] = add ? sp.channel(c)[k] + v : v;
+    }
+  }
+}
+}  // namespace
+
+TEST(NoiseSubtraction, DirectionalNoiseCrossSpectrumConvergesAndIsRemoved) {
+  settings s = test::config("roman.conf");
+  s.noise_reduction = true;
+  s.noise_subtraction = true;
+  s.recursion_depth = 2;
+  const sphere_grid grid(s.radii_m, s.recursion_depth);
+  const tdoa_table tdoa(grid, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
+  srp_frequency srp(s, tdoa);
+  settings plain_s = s;
+  plain_s.noise_subtraction = false;
+  srp_frequency plain(plain_s, tdoa);
+  energy_map map(grid.num_points()), plain_map(grid.num_points());
+  const int bins = s.frame_samples / 2 + 1;
+  spectra sp(s.num_channels, bins);
+  std::fill(sp.presence.begin(), sp.presence.end(), 0.0f);  // noise only
+  const vec3 fan{-0.4, -1.9, -0.7};
+  std::mt19937_64 rng(5);
+  std::normal_distribution<float> g;
+  std::vector<cfloat> f(static_cast<std::size_t>(bins));
+  const bin_range band = band_bins(s.band_low_hz, s.band_high_hz, s.frame_samples, s.sample_rate_hz);
+  int noise_active = 0, plain_active = 0;
+  for (int frame = 0; frame < 200; ++frame) {
+    for (auto& v : f) v = cfloat(g(rng), g(rng));  // E|F|^2 = 2
+    point_source(s, fan, f, sp, false);
+    srp.process(sp, map);
+    plain.process(sp, plain_map);
+    if (frame >= 100) {
+      noise_active += find_peak(map).energy > 6.0f * map.noise_sigma ? 1 : 0;
+      plain_active += find_peak(plain_map).energy > 6.0f * plain_map.noise_sigma ? 1 : 0;
+    }
+  }
+  // The estimate converges to E[X_i X_j*] = 2 exp(-j w (d_i - d_j)): ~80 frames averaged, ~11 % per bin.
+  const auto mics = s.mics_array_frame();
+  const double per_m = s.sample_rate_hz / s.speed_of_sound_m_s;
+  double err = 0.0;
+  int count = 0;
+  for (std::size_t q = 0; q < tdoa.num_pairs(); ++q) {
+    const auto [i, j] = tdoa.pairs()[q];
+    const double tau =
+        (norm(fan - mics[static_cast<std::size_t>(i)]) - norm(fan - mics[static_cast<std::size_t>(j)])) * per_m;
+    for (int k = band.first; k <= band.last; k += 7) {
+      const double a = -2.0 * std::numbers::pi * k * tau / s.frame_samples;
+      const std::complex<double> expected = 2.0 * std::complex<double>(std::cos(a), std::sin(a));
+      const auto n = srp.noise_cross_spectrum(q, k);
+      err += std::abs(std::complex<double>(n.real(), n.imag()) - expected) / 2.0;
+      ++count;
+    }
+  }
+  std::printf("noise cross-spectrum: mean relative error %.3f\n", err / count);
+  EXPECT_LT(err / count, 0.2);
+  // Removed: the fan is no longer the map's maximum, nor above the detector's 6 sigma.
+  EXPECT_LT(srp.energy_at(fan), 0.02f * plain.energy_at(fan));
+  EXPECT_GT(plain.energy_at(fan), 0.5f);
+  EXPECT_EQ(plain_active, 100);
+  EXPECT_LE(noise_active, 5);
+  // Without subtraction (and with noise reduction off) the estimate stays 0.
+  EXPECT_EQ(plain.noise_cross_spectrum(0, 100), cfloat(0.0f, 0.0f));
+}
+
+TEST(NoiseSubtraction, ATalkerOverTheLearntNoiseWins) {
+  settings s = test::config("roman.conf");
+  s.noise_reduction = true;
+  s.recursion_depth = 2;
+  const sphere_grid grid(s.radii_m, s.recursion_depth);
+  const tdoa_table tdoa(grid, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
+  srp_frequency srp(s, tdoa);
+  energy_map map(grid.num_points());
+  const int bins = s.frame_samples / 2 + 1;
+  spectra sp(s.num_channels, bins);
+  const vec3 fan{-0.4, -1.9, -0.7}, talker{1.5, 1.3, 0.35};
+  std::mt19937_64 rng(6);
+  std::normal_distribution<float> g;
+  std::vector<cfloat> f(static_cast<std::size_t>(bins)), t(static_cast<std::size_t>(bins));
+  for (int frame = 0; frame < 120; ++frame) {
+    for (auto& v : f) v = cfloat(g(rng), g(rng));
+    point_source(s, fan, f, sp, false);
+    const bool talking = frame >= 100;
+    std::fill(sp.presence.begin(), sp.presence.end(), 0.0f);
+    if (talking) {
+      // A talker as loud as the fan in a tenth of the bins (where the presence detector sees it), absent elsewhere.
+      for (int k = 0; k < bins; ++k)
+        t[static_cast<std::size_t>(k)] = k % 10 == 0 ? cfloat(g(rng), g(rng)) * 3.0f : cfloat(0.0f, 0.0f);
+      point_source(s, talker, t, sp, true);
+      for (int k = 0; k < bins; k += 10) sp.presence[static_cast<std::size_t>(k)] = 1.0f;
+    }
+    srp.process(sp, map);
+    if (talking) {
+      const auto pk = find_peak(map);
+      EXPECT_LT(angle_between_deg(grid.points()[pk.index], talker), 10.0) << frame;
+    }
+  }
 }
 
 }  // namespace

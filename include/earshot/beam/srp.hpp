@@ -1,13 +1,27 @@
 // SPDX-License-Identifier: MIT
 // Steered response power (paper section 2, eqs. 1-5; ref. [6]) for every grid point of one frame.
 //
-// Frequency domain (srp_frequency, the default): each channel's spectrum is weighted
-//   W_i(k) = g_i(k) X_i(k) / |X_i(k)|^beta        (beta = 1: PHAT, 0: none, else PHAT-beta)
-// where g are the filter stage's gains; the cross-spectra W_i W_j* of all pairs go back to cross-correlations
-// R_ij by inverse FFT (eq. 5), which are upsampled around lag 0 by windowed-sinc interpolation; the energy of a
-// point p is the sum over pairs of R_ij at that point's TDOA tau_ij(p) (eq. 4 without its constant), read with
-// linear interpolation on the upsampled lags. Energies are divided by S = sum over pairs and band bins of
-// 2 |W_i W_j*|, so they lie in [-1, 1] (1: all pairs perfectly coherent at the point's delays).
+// Frequency domain (srp_frequency, the default): the cross-spectrum of each pair (i, j) is
+//   Y_ij(k) = w(k) A_ij(k) (X_i X_j* - N_ij(k)) / max(|X_i||X_j|, |N_ij(k)|),
+//   A_ij(k) = g_i(k) g_j(k) (|X_i||X_j|)^(1 - beta)     (beta = 1: PHAT, 0: none, else PHAT-beta)
+// where g are the filter stage's band gains and w its SNR weights (1 without noise reduction). N_ij is the
+// stationary noise's cross-spectrum (filter.noise_subtraction, with noise reduction; else 0): a recursive average
+// of X_i X_j* with a 2 s time constant (a plain mean over at least the first 0.5 s), each frame counted by
+// 1 - p(k), p the noise reducer's presence probability; only its significant part is removed (shrunk by
+// max(0, 1 - 1 / (M coh^2)), M the average's effective frame count, coh its coherence), so that the random
+// cross-spectrum an average of sensor noise keeps is not removed from every frame.
+// A coherent directional noise (a fan) puts the same X_i X_j* into every frame; removing its expectation before
+// the PHAT normalisation leaves a zero-mean residual (after normalisation slightly negative at the fan), which no
+// per-bin gain can do once PHAT has given every bin the same vote. The residual still fluctuates, with one sign
+// in all pairs (one power |F(k)|^2 drives them), so the noise sigma adds 4 (sum_q r_q)^2 per bin (r_q = w A |N_q| /
+// max(|X_i||X_j|, |N_q|)): a removed fan does not pass the activity test on its residual. Without subtraction,
+// Y = W_i W_j* with the per-channel W_i = sqrt(w) g_i X_i / |X_i|^beta (the code path of before, as cheap).
+// The cross-spectra go back to cross-correlations R_ij by inverse FFT (eq. 5), which
+// are upsampled around lag 0 by windowed-sinc interpolation; the energy of a point p is the sum over pairs of
+// R_ij at that point's TDOA tau_ij(p) (eq. 4 without its constant), read with linear interpolation on the
+// upsampled lags. Energies are divided by S = sum over pairs and band bins of 2 A_ij (the weight w left out), so
+// they lie in [-1, 1]: 1 when all pairs are perfectly coherent at the point's delays and every bin has weight 1;
+// frames whose bins are mostly noise or reverberant tail count for less in the two-step average.
 //
 // Time domain (srp_time, the reference): delay-and-sum of the same weighted signals (eqs. 1-2), with fractional
 // delays quantised to 1/8 sample, E = sum_n y(n)^2, reported as (E - K) / 2 on the same scale as the frequency
@@ -29,7 +43,8 @@
 
 namespace earshot {
 
-/// Shared by both domains: the weighted channel spectra and the normalisation.
+/// The time domain's weighted channel spectra W_i = sqrt(w) g_i X_i / |X_i|^beta and the normalisation (no noise
+/// subtraction: delay-and-sum has no pair cross-spectra).
 class spectral_weighting {
  public:
   spectral_weighting(const settings& s);
@@ -46,6 +61,7 @@ class spectral_weighting {
   int num_channels_, num_bins_;
   bin_range band_;
   double beta_;
+  bool weighted_;  // filter.noise_reduction: the spectra carry SNR weights
   std::vector<cfloat> w_;
   std::vector<float> mag_;  // |W_i(k)|
   double scale_ = 0;
@@ -76,24 +92,51 @@ class srp_frequency final : public srp_beamformer {
   void recompute(energy_map& out) noexcept override;
   /// The upsampled cross-correlation of pair q at lag tau (samples), as used for the map (for tests).
   float correlation_at(std::size_t q, float tau) const noexcept;
+  /// The noise cross-spectrum estimate N_q(k) of pair q (0 without noise subtraction), for tests.
+  cfloat noise_cross_spectrum(std::size_t q, int k) const noexcept;
+  /// The normalisation S of the frame last processed.
+  double scale() const noexcept { return scale_; }
 
  private:
-  int num_channels_, frame_samples_, num_pairs_;
+  int num_channels_, frame_samples_, num_pairs_, num_bins_;
   std::vector<std::pair<int, int>> pairs_;
-  spectral_weighting weighting_;
+  bin_range band_;
+  double beta_;
+  bool subtract_;
+  spectral_weighting weighting_;    // without noise subtraction: the per-channel W_i, Y = W_i W_j*
+  float noise_keep_;                // per-frame retention of the noise cross-spectrum average
+  float min_mass_ = 1.0f;           // the update rate is at most 1 / min_mass_ (the start-up averages this many frames)
+  std::vector<float> mag_, root_;   // num_channels x num_bins: |X_i|, |X_i|^(1 - beta)
+  std::vector<cfloat> noise_;       // num_pairs x band bins: N_ij
+  std::vector<float> mass_, rate_;  // band bins: the average's total weight, and this frame's update rate
+  std::vector<float> residual_;     // band bins: sum over pairs of the removed noise's share of Y (for sigma)
+  std::vector<float> noise_power_;  // num_channels x band bins: N_ii, the noise's power per channel
+  double scale_ = 0;
+  float noise_sigma_ = 0;
   inverse_real_fft ifft_;
-  int max_lag_;      // lags [-max_lag_, max_lag_] are kept
-  int up_;           // upsampling factor
-  int half_taps_;    // interpolation kernel half length
-  int row_;          // upsampled values per pair
-  std::vector<float> kernel_;  // up_ phases x 2 half_taps_
-  std::vector<float> upsampled_;  // num_pairs x row_
-  std::vector<float> linear_;     // one pair's lags [-max_lag_ - half_taps_ - 1, ...], straight
+  int max_lag_;                       // lags [-max_lag_, max_lag_] are kept
+  int up_;                            // upsampling factor
+  int half_taps_;                     // interpolation kernel half length
+  int row_;                           // upsampled values per pair
+  std::vector<float> kernel_;         // up_ phases x 2 half_taps_
+  std::vector<float> upsampled_;      // num_pairs x row_
+  std::vector<float> linear_;         // one pair's lags [-max_lag_ - half_taps_ - 1, ...], straight
   std::vector<std::uint16_t> index_;  // num_pairs x num_points: upsampled lag index of each point's TDOA
   std::vector<float> frac_;           // num_pairs x num_points: its fractional part
   std::size_t num_points_;
   std::vector<vec3> mics_;
   double samples_per_m_;
+  void cross_spectra(const spectra& in) noexcept;          // into ifft_.input(); sets scale_, noise_sigma_
+  void cross_spectra_cleaned(const spectra& in) noexcept;  // the same with the noise cross-spectra removed
+  void upsample() noexcept;                                // ifft_.output() -> upsampled_
+  static constexpr std::size_t max_mics = 64;
+  /// The point's delay to every microphone, in samples, into d[max_mics] (used by energy_at and suppress).
+  void mic_delays(vec3 point, double* d) const noexcept;
+  /// Position of pair q's TDOA on the upsampled lag axis, (d_i - d_j + max_lag_) * up_, from mic_delays().
+  double lag_position(const double* d, int q) const noexcept {
+    const auto [i, j] = pairs_[static_cast<std::size_t>(q)];
+    return (d[i] - d[j] + max_lag_) * up_;
+  }
 };
 
 class srp_time final : public srp_beamformer {
@@ -106,9 +149,9 @@ class srp_time final : public srp_beamformer {
   static constexpr int phases = 8;
   int num_channels_, frame_samples_;
   spectral_weighting weighting_;
-  inverse_real_fft ifft_;              // num_channels * phases signals
-  std::vector<std::int32_t> shift_;    // num_points x num_channels: whole-sample advance
-  std::vector<std::uint8_t> phase_;    // num_points x num_channels: fractional advance in 1/8 samples
+  inverse_real_fft ifft_;            // num_channels * phases signals
+  std::vector<std::int32_t> shift_;  // num_points x num_channels: whole-sample advance
+  std::vector<std::uint8_t> phase_;  // num_points x num_channels: fractional advance in 1/8 samples
   mutable std::vector<float> sum_;
   std::size_t num_points_;
   std::vector<vec3> mics_;

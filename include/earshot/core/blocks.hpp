@@ -33,16 +33,22 @@ struct audio_frame {
 /// Spectra of one frame: channel c at bins[c * num_bins, ...). Bins are k * sample_rate / frame_samples Hz.
 /// `gains` (same shape, in [0, 1]) are the filter stage's per-bin weights (band-pass, noise reduction). They are
 /// kept apart from the bins because a PHAT weighting would undo any change of magnitude made to the bins.
+/// `weight` and `presence` (one value per bin, shared by the channels) come from the noise reduction: the SNR
+/// weight of each bin's cross-spectra in [0, 1] (1 without noise reduction) and the probability that the bin holds
+/// more than stationary noise (used by the beamformer to learn the noise's cross-spectra; 1 without noise reduction).
 struct spectra {
   spectra() = default;
   spectra(int channels, int bins_per_channel)
       : num_channels(channels), num_bins(bins_per_channel),
         bins(static_cast<std::size_t>(channels) * static_cast<std::size_t>(bins_per_channel)),
-        gains(bins.size(), 1.0f) {}
+        gains(bins.size(), 1.0f), weight(static_cast<std::size_t>(bins_per_channel), 1.0f),
+        presence(static_cast<std::size_t>(bins_per_channel), 1.0f) {}
   int num_channels = 0;
   int num_bins = 0;
   std::vector<cfloat> bins;
   std::vector<float> gains;
+  std::vector<float> weight;
+  std::vector<float> presence;
   float* gain(int c) noexcept { return gains.data() + static_cast<std::size_t>(c) * num_bins; }
   const float* gain(int c) const noexcept { return gains.data() + static_cast<std::size_t>(c) * num_bins; }
   cfloat* channel(int c) noexcept { return bins.data() + static_cast<std::size_t>(c) * num_bins; }

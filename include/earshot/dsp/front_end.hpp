@@ -3,8 +3,9 @@
 // - stft: Hann window and FFT of every channel of one frame (num_channels x frame_samples -> num_channels x
 //   (frame_samples/2 + 1) bins). FFTW plan made once.
 // - band_filter: the band-pass stage: per-bin gains, 1 inside [band_low_hz, band_high_hz] with short raised-cosine
-//   edges, 0 outside, then (filter.noise_reduction: on) the noise_reducer's gains. Gains are applied by the
-//   beamformer after its weighting (see core/blocks.hpp spectra).
+//   edges, 0 outside, then (filter.noise_reduction: on) the noise_reducer's per-bin SNR weights and
+//   speech-presence probabilities. Both are applied by the beamformer after its weighting (see core/blocks.hpp
+//   spectra); stft::process resets them to 1 every frame.
 // Both process() calls are noexcept, allocation-free and real-time safe.
 #pragma once
 
@@ -38,7 +39,8 @@ class stft {
 class band_filter {
  public:
   explicit band_filter(const settings& s);
-  /// Writes the band gains (and the noise reduction's) into out.gains (multiplying what is there).
+  /// Writes the band gains into out.gains (multiplying what is there) and, with noise reduction, the weights and
+  /// presence probabilities into out.weight and out.presence.
   void process(spectra& inout) noexcept;
   bin_range band() const noexcept { return band_; }
 

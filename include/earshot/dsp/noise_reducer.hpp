@@ -1,11 +1,22 @@
 // SPDX-License-Identifier: MIT
-// Noise reduction in the filter stage (paper section 3.2; issue 6): per band bin, a noise power estimate that
-// follows slow changes by minima-controlled recursive averaging (MCRA, Cohen & Berdugo 2001) of the power averaged
-// over the channels, and a Wiener gain from a decision-directed a-priori SNR (Ephraim & Malah), written into
-// spectra::gains (multiplying what is there). The beamformer applies the gains after its PHAT weighting, so
-// stationary noise (a fan, air conditioning) loses its weight in the cross-spectra, as ref. [6] does.
-// In: num_channels x num_bins spectra of one frame (one frame per hop). process() is noexcept, allocation-free
-// and real-time safe.
+// Noise reduction in the filter stage (paper section 3.2; issue 6; ref. [6] of the paper, Valin, Michaud and
+// Rouat 2007). Per band bin k of every frame (power P(k) = mean over the channels of |X_c(k)|^2):
+// - stationary noise: lambda_n(k) by minima-controlled recursive averaging (MCRA, Cohen & Berdugo 2001), with a
+//   speech-presence probability p(k) (the smoothed indicator P_smoothed > 5 P_min);
+// - reverberation: lambda_r(k) = gamma * max(P'(k) - lambda_n'(k), 0), what the previous frame held above the
+//   stationary noise, decayed over one hop: a diffuse field decays by 60 dB per RT60, so per hop h the power
+//   falls by gamma = 10^(-6 h / RT60) (filter.reverb_rt60_s; 0.5 s: gamma = 0.25 at a 50 ms hop);
+// - the SNR weight w(k) = xi / (1 + xi) with the decision-directed a-priori SNR (Ephraim & Malah; ref. [6])
+//   xi = max(0.7 S'(k) / lambda + 0.3 max(P / lambda - 1, 0), xi_min), lambda = lambda_n + lambda_r, S' = w'^2 P'
+//   the previous frame's clean power: a Wiener weight against stationary noise plus the reverberant tail.
+//   Taking most of xi from the previous frame keeps a noise-only bin's weight independent of this frame's
+//   periodogram (measured: with the plain maximum-likelihood xi the weight and the subtraction's residual are
+//   correlated and the fan wins again). xi_min = 0.003 (-25 dB) keeps every bin a small vote: soft, not a gate.
+// w goes to spectra::weight, and 1 - (1 - p) min(1, lambda_n / P) to spectra::presence (a bin counts as noise
+// only as far as MCRA finds no speech and its power is not above the noise estimate); the beamformer multiplies
+// each pair's (PHAT-normalised) cross-spectrum by w and learns the stationary noise's cross-spectrum per pair where p
+// is low (beam/srp.hpp). In: num_channels x num_bins spectra of one frame (one frame per hop). process() is noexcept,
+// allocation-free and real-time safe.
 #pragma once
 
 #include <vector>
@@ -19,14 +30,19 @@ class noise_reducer {
  public:
   noise_reducer(const settings& s, int first_bin, int last_bin);
   void process(spectra& inout) noexcept;
-  /// Noise power estimate of bin k (mean over channels of |X|^2), for tests.
+  /// Stationary noise power estimate of bin k (mean over channels of |X|^2), for tests.
   float noise_power(int k) const noexcept { return noise_[static_cast<std::size_t>(k - first_)]; }
+  /// Reverberation power estimate of bin k for the frame last processed, for tests.
+  float reverb_power(int k) const noexcept { return reverb_[static_cast<std::size_t>(k - first_)]; }
+  /// Per-hop power decay of the reverberation estimate (gamma above).
+  float reverb_decay() const noexcept { return reverb_decay_; }
 
  private:
   int first_, last_, window_frames_;
   double hop_s_ = 0.05;
+  float reverb_decay_ = 0.0f;
   int frames_ = 0, since_reset_ = 0;
-  std::vector<float> smoothed_, minimum_, running_min_, presence_, noise_, prev_gain2_snr_, gain_;
+  std::vector<float> smoothed_, minimum_, running_min_, presence_, noise_, reverb_, excess_, clean_;
 };
 
 }  // namespace earshot
