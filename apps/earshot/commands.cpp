@@ -43,7 +43,7 @@ int command_run(const run_args& a, const std::atomic<bool>& stop) {
     std::cout << to_config_text(s);
     return 0;
   }
-  if (a.jack) return command_run_jack(a, s, stop);
+  if (a.jack) return command_run_jack(a, s, stop);  // live; serves --serve PORT itself, with the same feed
   line_writer out(a.output);
   run_options opt;
   opt.sector_maps = a.sector_maps;

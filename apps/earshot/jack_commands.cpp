@@ -8,6 +8,7 @@
 #include "earshot/io/json_lines.hpp"
 #ifdef EARSHOT_HAVE_JACK
 #include "earshot/capture/jack_source.hpp"
+#include "serve.hpp"
 #endif
 
 namespace earshot::cli {
@@ -26,6 +27,15 @@ int command_run_jack(const run_args& a, const settings& s, const std::atomic<boo
   // Test hook: slow the processing thread down (milliseconds per frame) so the ring overflows.
   if (const char* slow = std::getenv("EARSHOT_TEST_SLOW_MS")) o.test_slow_ms = std::max(0, std::atoi(slow));
   o.on_notice = [](const std::string& m) { std::cerr << "earshot: " << m << "\n"; };
+  // --serve PORT: the same server and feed as a file run (serve.hpp), fed from the processing thread after each
+  // frame line; the final stats line closes it. It is destroyed after run_jack returns or throws.
+  std::unique_ptr<net_server> server;
+  if (a.serve_port > 0) {
+    server = start_server(s, a.bind, a.serve_port);
+    server_feed feed = make_server_feed(*server, a.sector_maps);
+    o.on_frame = std::move(feed.on_frame);
+    o.on_stats = std::move(feed.on_stats);
+  }
   const jack_run_summary sum = run_jack(s, jo, out, o);
   if (sum.server_shutdown) {
     std::cerr << "earshot: failure: the JACK server" << (a.jack_server.empty() ? "" : " '" + a.jack_server + "'")

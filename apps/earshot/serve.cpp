@@ -1,10 +1,12 @@
 // SPDX-License-Identifier: MIT
 #include "serve.hpp"
 
+#include <pthread.h>
 #include <sys/resource.h>
 
 #include <algorithm>
 #include <chrono>
+#include <csignal>
 #include <cstdlib>
 #include <ctime>
 #include <filesystem>
@@ -44,7 +46,23 @@ std::unique_ptr<net_server> start_server(const settings& s, const std::string& b
   o.viewer_dir = viewer_dir();
   const sphere_grid grid(s.radii_m, s.recursion_depth);
   const sector_mapper sectors(s, grid);
-  auto server = std::make_unique<net_server>(o, viewer_config_json(s, grid, sectors));
+  std::unique_ptr<net_server> server;
+  {
+    // The server's thread inherits this mask: SIGINT/SIGTERM then always reach the processing thread (whose
+    // handler sets the stop flag), as in JACK's threads (docs/jack.md), and never interrupt the server's poll().
+    sigset_t stop_signals, old;
+    sigemptyset(&stop_signals);
+    sigaddset(&stop_signals, SIGINT);
+    sigaddset(&stop_signals, SIGTERM);
+    pthread_sigmask(SIG_BLOCK, &stop_signals, &old);
+    try {
+      server = std::make_unique<net_server>(o, viewer_config_json(s, grid, sectors));
+    } catch (...) {
+      pthread_sigmask(SIG_SETMASK, &old, nullptr);
+      throw;
+    }
+    pthread_sigmask(SIG_SETMASK, &old, nullptr);
+  }
   if (!std::filesystem::exists(o.viewer_dir + "/node_modules/three/build/three.module.js"))
     std::cerr << "earshot: warning: three.js is missing in " << o.viewer_dir
               << "/node_modules (run scripts/setup.sh); the viewer page will not render\n";
@@ -53,7 +71,7 @@ std::unique_ptr<net_server> start_server(const settings& s, const std::string& b
   return server;
 }
 
-void feed_server(run_options& opt, net_server& server, bool sector_maps) {
+server_feed make_server_feed(net_server& server, bool sector_maps) {
   // The page's compact stream is capped at 50 events/s of wall time (a token bucket with bursts of 10, so a
   // paced run that fell behind and catches up in a burst still sends every frame): every frame of a paced
   // (--realtime or live) run at 20 frames/s, a sample of a file processed faster than real time, so the viewer
@@ -72,9 +90,8 @@ void feed_server(run_options& opt, net_server& server, bool sector_maps) {
     long hook_waits = 0;
   };
   auto pacing = std::make_shared<event_pacing>();
-  auto previous = std::move(opt.on_frame);
-  opt.on_frame = [&server, sector_maps, previous, pacing](const frame_result& r, const pipeline& p) {
-    if (previous) previous(r, p);
+  server_feed feed;
+  feed.on_frame = [&server, sector_maps, pacing](const frame_result& r, const pipeline& p) {
     const std::int64_t cpu0 = thread_cpu_ns();
     const long waits0 = voluntary_switches();
     const auto wall0 = std::chrono::steady_clock::now();
@@ -113,7 +130,7 @@ void feed_server(run_options& opt, net_server& server, bool sector_maps) {
     pacing->last_cpu_ns = cpu1;
     ++pacing->frames;
   };
-  opt.on_stats = [&server, pacing](nlohmann::json& stats) {
+  feed.on_stats = [&server, pacing](nlohmann::json& stats, bool final) {
     stats["net_events_skipped"] = pacing->skipped;
     const auto ms = [](std::int64_t ns, std::int64_t n) { return n > 0 ? round_to(1e-6 * ns / n, 1e-5) : 0.0; };
     const event_pacing& m = *pacing;
@@ -122,12 +139,25 @@ void feed_server(run_options& opt, net_server& server, bool sector_maps) {
     stats["net_publish_cpu_ms_per_frame"] = ms(m.hook_cpu_ns, m.frames);
     stats["net_publish_max_ms"] = ms(m.hook_max_ns, 1);
     stats["net_publish_waits"] = m.hook_waits;
-    server.close();
+    // The last line: the streams end first (clients get what is queued, for up to the drain timeout), so the
+    // counts below are final. Before that (a live run's periodic lines) they are the counts so far.
+    if (final) server.close();
     const nlohmann::json st = server.stats();
     stats["net_dropped_frames"] = st["net_dropped_frames"];
     stats["net_clients_served"] = st["clients_served"];
     stats["net_clients"] = st["clients"];
   };
+  return feed;
+}
+
+void feed_server(run_options& opt, net_server& server, bool sector_maps) {
+  server_feed feed = make_server_feed(server, sector_maps);
+  auto previous = std::move(opt.on_frame);
+  opt.on_frame = [previous, serve = std::move(feed.on_frame)](const frame_result& r, const pipeline& p) {
+    if (previous) previous(r, p);
+    serve(r, p);
+  };
+  opt.on_stats = [serve = std::move(feed.on_stats)](nlohmann::json& stats) { serve(stats, true); };
 }
 
 }  // namespace earshot::cli

@@ -318,6 +318,7 @@ jack_run_summary run_jack(const settings& s, const jack_options& jo, line_writer
       stage_ms[stage_name(static_cast<stage>(i))] =
           sum.frames > 0 ? round_to(1e3 * pipe.stage_seconds()[i] / static_cast<double>(sum.frames), 1e-4) : 0.0;
     j["stage_ms_per_frame"] = std::move(stage_ms);
+    if (o.on_stats) o.on_stats(j, final);
     out.write(j);
     out.flush();
     sum.stats = std::move(j);
@@ -331,6 +332,8 @@ jack_run_summary run_jack(const settings& s, const jack_options& jo, line_writer
     ++sum.frames;
     if (frame.gap) ++gap_frames;
     if (frame.padded) ++padded_frames;
+    // After the line and its latency: what the hook costs (publishing to --serve clients) is not in the figure.
+    if (o.on_frame) o.on_frame(result, pipe);
   };
 
   clock::time_point next_stats{};

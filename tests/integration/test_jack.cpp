@@ -6,16 +6,20 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sndfile.h>
+#include <poll.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <map>
+#include <mutex>
 #include <thread>
 
 #include "earshot/dsp/iir_bandpass.hpp"
+#include "net_support.hpp"
 #include "support.hpp"
 
 using namespace earshot;
@@ -378,8 +382,10 @@ TEST(jack, live_frames_agree_with_the_file_run) {
 
 // Checks a recording of the pass-through: bit-exact and complete. Only if the server reported xruns while the
 // player ran (the non-realtime dummy server on a loaded machine), JACK may skip a cycle or run one without the
-// player's fresh output: then at most two periods per xrun may be missing or differ.
-void expect_recording_matches(const nlohmann::json& p) {
+// player's fresh output: then at most two periods per xrun may be missing or differ, plus, for a filtered
+// pass-through, `settle` samples per channel after each: the filter's state saw the splice, so its output differs
+// from the offline filter's until that difference has decayed below float resolution.
+void expect_recording_matches(const nlohmann::json& p, std::int64_t settle = 0) {
   const std::int64_t expected = 6 * p["played"].get<std::int64_t>();
   const std::int64_t missing = expected - p["recorded"].get<std::int64_t>();
   const std::int64_t wrong = p["mismatched"].get<std::int64_t>();
@@ -390,7 +396,7 @@ void expect_recording_matches(const nlohmann::json& p) {
   } else {
     std::printf("[ jack     ] %lld xruns during playback: %lld samples missing, %lld differ\n",
                 static_cast<long long>(xruns), static_cast<long long>(missing), static_cast<long long>(wrong));
-    EXPECT_LE(missing + wrong, xruns * 2 * 6 * p["period"].get<std::int64_t>());
+    EXPECT_LE(missing + wrong, xruns * 6 * (2 * p["period"].get<std::int64_t>() + settle));
   }
 }
 
@@ -437,7 +443,11 @@ TEST(jack, filtered_passthrough_equals_the_band_pass) {
   const nlohmann::json p =
       play(srv, scene_audio(2), "--record-from earshot:out_ --expect " + dir + "/expect.wav", &raw);
   ASSERT_FALSE(p.is_null()) << raw;
-  expect_recording_matches(p);
+  // After a skipped cycle: 20 time constants of the band-pass's slowest pole (the 4th-order Butterworth
+  // high-pass's, decaying at 2 pi f sin(pi/8); 83 ms at 100 Hz).
+  const double slowest_hz = s.band_low_hz > 0 ? s.band_low_hz : s.band_high_hz;
+  const auto settle = static_cast<std::int64_t>(std::ceil(20.0 * 48000 / (2 * M_PI * slowest_hz * std::sin(M_PI / 8))));
+  expect_recording_matches(p, settle);
   earshot.signal(SIGINT);
   EXPECT_EQ(earshot.wait(20.0), 0);
 }
@@ -557,6 +567,293 @@ TEST(jack, other_server_rate_needs_resample) {
   // Frames at the config's rate: one every 2400 samples at 48 kHz, i.e. t advances 0.05 s per frame.
   ASSERT_GE(frames.size(), 20u);
   EXPECT_NEAR(frames[10]["t"].get<double>() - frames[9]["t"].get<double>(), 0.05, 1e-3);
+}
+
+namespace {
+
+// A streaming HTTP client with a thread of its own: sends `GET path`, then reads everything until the server
+// closes the connection (or the client is destroyed).
+class stream_client {
+ public:
+  stream_client(int port, const std::string& path) : fd_(net_test::connect_to(port)) {
+    if (fd_ < 0) return;
+    net_test::send_all(fd_, "GET " + path + " HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n");
+    thread_ = std::thread([this] { loop(); });
+  }
+  ~stream_client() {
+    stop_.store(true);
+    if (thread_.joinable()) thread_.join();
+    if (fd_ >= 0) ::close(fd_);
+  }
+  stream_client(const stream_client&) = delete;
+  stream_client& operator=(const stream_client&) = delete;
+
+  bool connected() const { return fd_ >= 0; }
+  /// The response head has arrived whole.
+  bool has_head() const { return raw().find("\r\n\r\n") != std::string::npos; }
+  /// The server closed the connection.
+  bool ended() const { return ended_.load(); }
+  std::string headers() const {
+    const std::string r = raw();
+    return r.substr(0, r.find("\r\n\r\n"));
+  }
+  /// The chunks of the chunked body received so far (only whole ones); `complete` once the last (empty) chunk
+  /// arrived.
+  std::vector<std::string> chunks(bool* complete = nullptr) const {
+    const std::string r = raw();
+    std::vector<std::string> out;
+    if (complete) *complete = false;
+    std::size_t pos = r.find("\r\n\r\n");
+    if (pos == std::string::npos) return out;
+    pos += 4;
+    while (pos < r.size()) {
+      const std::size_t eol = r.find("\r\n", pos);
+      if (eol == std::string::npos) break;
+      const std::size_t n = std::stoul(r.substr(pos, eol - pos), nullptr, 16);
+      if (n == 0) {
+        if (complete) *complete = r.compare(eol, 4, "\r\n\r\n") == 0;
+        break;
+      }
+      if (eol + 2 + n + 2 > r.size()) break;
+      out.push_back(r.substr(eol + 2, n));
+      pos = eol + 2 + n + 2;
+    }
+    return out;
+  }
+
+ private:
+  std::string raw() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return raw_;
+  }
+  void loop() {
+    char buf[65536];
+    while (!stop_.load()) {
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, 100) <= 0) continue;
+      const ssize_t n = ::recv(fd_, buf, sizeof buf, 0);
+      if (n <= 0) break;
+      std::lock_guard<std::mutex> lock(mutex_);
+      raw_.append(buf, static_cast<std::size_t>(n));
+    }
+    ended_.store(true);
+  }
+
+  int fd_;
+  std::thread thread_;
+  std::atomic<bool> stop_{false}, ended_{false};
+  mutable std::mutex mutex_;
+  std::string raw_;
+};
+
+// The /frames stream's lines: every chunk must be exactly one whole line (a JSON object and its newline).
+std::vector<nlohmann::json> streamed_lines(const stream_client& c, bool* complete = nullptr) {
+  std::vector<nlohmann::json> v;
+  for (const auto& ch : c.chunks(complete)) {
+    EXPECT_TRUE(!ch.empty() && ch.back() == '\n' && ch.find('\n') == ch.size() - 1) << "not one whole line: " << ch;
+    v.push_back(nlohmann::json::parse(ch));  // throws (and fails the test) on a broken line
+  }
+  return v;
+}
+
+// `earshot run --jack --serve PORT` on a free port (a new one if another process took it meanwhile), with
+// --sector-maps so the stream's lines carry the maps as the file's do. Waits until /health answers; returns the
+// port, 0 when it did not come up (then `proc` is what ran, for its exit code).
+int start_served_jack(std::unique_ptr<child>& proc, const jack_server& srv, const std::string& dir) {
+  for (int attempt = 0; attempt < 5; ++attempt) {
+    const int port = net_test::free_port();
+    proc = std::make_unique<child>(earshot_jack(srv, dir, "--sector-maps --serve " + std::to_string(port)));
+    const auto deadline = clock_type::now() + std::chrono::seconds(30);
+    while (clock_type::now() < deadline && proc->running()) {
+      const net_test::http_reply h = net_test::get(port, "/health");
+      if (h.status == 200) return port;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    if (proc->running() || read_text(dir + "/err.txt").find("cannot serve") == std::string::npos) return 0;
+  }
+  return 0;
+}
+
+// The streaming client of `path` in a stats line's net_clients (null when it is not listed).
+nlohmann::json client_entry(const nlohmann::json& stats, const std::string& path) {
+  for (const auto& c : stats.value("net_clients", nlohmann::json::array()))
+    if (c.value("path", "") == path) return c;
+  return nullptr;
+}
+
+// Whether nothing listens on the port any more.
+bool port_closed(int port) {
+  const int fd = net_test::connect_to(port);
+  if (fd < 0) return true;
+  ::close(fd);
+  return false;
+}
+
+}  // namespace
+
+// A live run serves as a file run does: /health, /config, and the /frames stream of a real socket client carries
+// every frame line whole and in order, the same objects as the output file, while a scene plays into earshot's
+// ports; the viewer's /events stream runs alongside. The stats lines count each client's drops while the run
+// goes on; SIGINT ends the streams cleanly (the last chunk), the run exits 0 and the port is closed.
+TEST(jack, serve_streams_the_live_frames) {
+  const jack_server srv;
+  ASSERT_TRUE(srv.ready()) << srv.log();
+  const std::string dir = test::temp_dir("jack-serve");
+  std::unique_ptr<child> earshot;
+  const int port = start_served_jack(earshot, srv, dir);
+  ASSERT_GT(port, 0) << read_text(dir + "/err.txt");
+  EXPECT_NE(read_text(dir + "/err.txt").find("viewer at http://127.0.0.1:" + std::to_string(port) + "/"),
+            std::string::npos)
+      << read_text(dir + "/err.txt");
+
+  const net_test::http_reply health = net_test::get(port, "/health");
+  EXPECT_EQ(health.status, 200);
+  EXPECT_EQ(nlohmann::json::parse(health.body), nlohmann::json({{"status", "ok"}}));
+  const net_test::http_reply config = net_test::get(port, "/config");
+  ASSERT_EQ(config.status, 200);
+  EXPECT_NE(config.headers.find("application/json"), std::string::npos) << config.headers;
+  nlohmann::json cfg;
+  ASSERT_NO_THROW(cfg = nlohmann::json::parse(config.body));
+  EXPECT_EQ(cfg["type"], "config");
+  EXPECT_EQ(cfg["sample_rate_hz"], 48000.0);
+  EXPECT_EQ(cfg["num_channels"], 6);
+  EXPECT_EQ(cfg["grid"]["points"].size(),
+            cfg["grid"]["num_spheres"].get<std::size_t>() * cfg["grid"]["points_per_sphere"].get<std::size_t>());
+
+  stream_client frames(port, "/frames");
+  stream_client events(port, "/events");
+  ASSERT_TRUE(frames.connected());
+  ASSERT_TRUE(events.connected());
+  // Both streams are registered once their head has come back; then play the scene.
+  const auto head_deadline = clock_type::now() + std::chrono::seconds(30);
+  while (clock_type::now() < head_deadline && !(frames.has_head() && events.has_head()))
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  ASSERT_TRUE(frames.has_head() && events.has_head());
+  EXPECT_NE(frames.headers().find("Content-Type: application/x-ndjson"), std::string::npos) << frames.headers();
+  EXPECT_NE(events.headers().find("Content-Type: text/event-stream"), std::string::npos) << events.headers();
+  std::string raw;
+  const nlohmann::json p = play(srv, scene_audio(), "", &raw);
+  ASSERT_FALSE(p.is_null()) << raw;
+  // The 4 s scene is 80 hops: wait until the stream has followed most of it.
+  const auto stream_deadline = clock_type::now() + std::chrono::seconds(60);
+  while (clock_type::now() < stream_deadline && earshot->running() && frames.chunks().size() < 80)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ASSERT_GE(frames.chunks().size(), 80u) << read_text(dir + "/err.txt");
+
+  earshot->signal(SIGINT);
+  EXPECT_EQ(earshot->wait(30.0), 0) << read_text(dir + "/err.txt");
+  expect_whole_output(dir + "/live.jsonl", "interrupted");
+  // The server closed both streams with the last chunk before the process ended.
+  const auto end_deadline = clock_type::now() + std::chrono::seconds(10);
+  while (clock_type::now() < end_deadline && !(frames.ended() && events.ended()))
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_TRUE(frames.ended());
+  EXPECT_TRUE(events.ended());
+  bool complete = false;
+  const std::vector<nlohmann::json> got = streamed_lines(frames, &complete);
+  EXPECT_TRUE(complete) << "the /frames stream did not end with its last chunk";
+  EXPECT_TRUE(port_closed(port)) << "the port is still open after the run";
+
+  // Every streamed line is the output file's line of the same frame (the same object, field for field), and the
+  // frame indices increase.
+  const auto lines = json_lines(dir + "/live.jsonl");
+  std::map<std::int64_t, nlohmann::json> file;
+  for (const auto& l : of_type(lines, "frame")) file[l["frame"].get<std::int64_t>()] = l;
+  ASSERT_FALSE(got.empty());
+  std::int64_t previous = -1;
+  std::size_t active = 0;
+  for (const auto& g : got) {
+    ASSERT_EQ(g["type"], "frame") << g.dump();
+    const std::int64_t k = g["frame"].get<std::int64_t>();
+    EXPECT_GT(k, previous) << "frame indices must increase";
+    previous = k;
+    const auto it = file.find(k);
+    ASSERT_NE(it, file.end()) << "frame " << k << " is not in the output file";
+    EXPECT_EQ(g, it->second) << "frame " << k << " differs from the output file's line";
+    EXPECT_TRUE(g.contains("sector_maps")) << "--sector-maps: the stream carries them as the file does";
+    if (g.value("active", false)) ++active;
+  }
+  EXPECT_GT(active, 20u) << "the played scene (80 hops of a loud source) shows in the stream";
+
+  // Counted per client in the stats lines: while the run went on (a periodic line lists the connected /frames
+  // client) and at the end (what it was sent, which is what it received, and what it lost, drop-oldest).
+  const auto stats = of_type(lines, "stats");
+  bool listed_live = false;
+  for (const auto& s : stats)
+    if (s["final"] == false && !client_entry(s, "/frames").is_null()) listed_live = true;
+  EXPECT_TRUE(listed_live) << "no periodic stats line counts the /frames client";
+  const auto& last = stats.back();
+  ASSERT_TRUE(last.contains("net_dropped_frames")) << last.dump();
+  const nlohmann::json fc = client_entry(last, "/frames");
+  ASSERT_FALSE(fc.is_null()) << last.dump();
+  EXPECT_EQ(fc["frames_sent"].get<std::size_t>(), got.size());
+  const auto dropped = fc["dropped_frames"].get<std::size_t>();
+  // From the first streamed frame on, the stream holds every frame of the file except those dropped for it.
+  std::size_t published = 0;
+  for (auto it = file.find(got.front()["frame"].get<std::int64_t>()); it != file.end(); ++it) ++published;
+  if (dropped == 0) {
+    EXPECT_EQ(got.size(), published) << "every frame, to the last one";
+  } else {
+    EXPECT_GE(got.size() + dropped, published);
+  }
+  EXPECT_GE(last["net_dropped_frames"].get<std::size_t>(), dropped);
+  std::printf("[ jack     ] /frames client: %zu frames received (%zu active) of %zu published since it connected, "
+              "%zu dropped\n",
+              got.size(), active, published, dropped);
+
+  // The viewer's compact stream ran alongside: whole events with the quantised energies, in frame order.
+  std::size_t n_events = 0;
+  previous = -1;
+  for (const auto& ch : events.chunks()) {
+    if (ch.rfind("data: ", 0) != 0) continue;
+    ASSERT_GE(ch.size(), 8u);
+    ASSERT_EQ(ch.substr(ch.size() - 2), "\n\n");
+    nlohmann::json e;
+    ASSERT_NO_THROW(e = nlohmann::json::parse(ch.substr(6, ch.size() - 8)));
+    EXPECT_FALSE(e.value("energies_q8", "").empty());
+    EXPECT_GT(e["frame"].get<std::int64_t>(), previous);
+    previous = e["frame"].get<std::int64_t>();
+    ++n_events;
+  }
+  EXPECT_GE(n_events, 40u);
+  EXPECT_FALSE(client_entry(last, "/events").is_null()) << last.dump();
+}
+
+// jackd killed under a served run: the run still ends as without --serve (exit 1, output whole, reason
+// server_shutdown), the stream of a connected client ends with its last chunk after the final frames, and the
+// port is closed.
+TEST(jack, serve_stops_when_the_server_is_killed) {
+  jack_server srv;
+  ASSERT_TRUE(srv.ready()) << srv.log();
+  const std::string dir = test::temp_dir("jack-serve-kill");
+  std::unique_ptr<child> earshot;
+  const int port = start_served_jack(earshot, srv, dir);
+  ASSERT_GT(port, 0) << read_text(dir + "/err.txt");
+  stream_client frames(port, "/frames");
+  ASSERT_TRUE(frames.connected());
+  const auto deadline = clock_type::now() + std::chrono::seconds(30);
+  while (clock_type::now() < deadline && earshot->running() && frames.chunks().size() < 10)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  ASSERT_GE(frames.chunks().size(), 10u) << read_text(dir + "/err.txt");
+  srv.kill_now();
+  EXPECT_EQ(earshot->wait(30.0), 1) << read_text(dir + "/err.txt");
+  EXPECT_NE(read_text(dir + "/err.txt").find("went away"), std::string::npos) << read_text(dir + "/err.txt");
+  expect_whole_output(dir + "/live.jsonl", "server_shutdown");
+  const auto end_deadline = clock_type::now() + std::chrono::seconds(10);
+  while (clock_type::now() < end_deadline && !frames.ended())
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  bool complete = false;
+  const auto got = streamed_lines(frames, &complete);
+  EXPECT_TRUE(complete) << "the /frames stream did not end with its last chunk";
+  ASSERT_FALSE(got.empty());
+  const auto file_frames = of_type(json_lines(dir + "/live.jsonl"), "frame");
+  ASSERT_FALSE(file_frames.empty());
+  const auto fc = client_entry(of_type(json_lines(dir + "/live.jsonl"), "stats").back(), "/frames");
+  ASSERT_FALSE(fc.is_null());
+  if (fc["dropped_frames"] == 0) {
+    EXPECT_EQ(got.back(), file_frames.back()) << "the stream ends with the last frame";
+  }
+  EXPECT_TRUE(port_closed(port)) << "the port is still open after the run";
 }
 
 // `earshot ports` lists the capture ports (outputs, physical and software), not the playback ports; --connect

@@ -12,7 +12,8 @@
 //   ring on the grid of stream positions (JACK frame time; the period is not the hop), resamples when asked, runs
 //   the pipeline and writes frame lines, stats lines (at start, once per second and at the end: captured =
 //   processed + dropped + buffered samples, lost samples, xruns, latency p50/p99 in ms) and an end line. After
-//   dropped or lost samples it resumes at the next grid point and flags that frame as a gap. Not real-time code.
+//   dropped or lost samples it resumes at the next grid point and flags that frame as a gap. Hooks (on_frame,
+//   on_stats) let the caller publish each frame, e.g. to the viewer server of --serve. Not real-time code.
 // docs/jack.md describes the ports, the pass-through, the stats fields and the latency figure.
 // Only src/capture/jack_*.cpp include <jack/jack.h>; this header does not.
 #pragma once
@@ -30,6 +31,7 @@
 #include "earshot/config/settings.hpp"
 #include "earshot/dsp/iir_bandpass.hpp"
 #include "earshot/io/json_lines.hpp"
+#include "earshot/pipeline/pipeline.hpp"
 
 namespace earshot {
 
@@ -121,6 +123,12 @@ struct jack_run_options {
   int test_slow_ms = 0;
   /// Messages for the user (connections made, the client's name); the library does not print.
   std::function<void(const std::string&)> on_notice;
+  /// Called on the processing thread after each frame line has been written and flushed (and its latency
+  /// taken), e.g. to publish the frame to the network server (apps/earshot/serve.hpp). Never in JACK's thread.
+  std::function<void(const frame_result&, const pipeline&)> on_frame;
+  /// Called with every stats line before it is written; `final` for the run's last one (after the last frame),
+  /// e.g. the network server closes then and adds its drop counters.
+  std::function<void(nlohmann::json& stats, bool final)> on_stats;
 };
 
 struct jack_run_summary {
