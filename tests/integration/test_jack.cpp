@@ -364,11 +364,19 @@ TEST(jack, live_frames_agree_with_the_file_run) {
       best = off;
     }
   }
-  const double share = static_cast<double>(best_agree) / static_cast<double>(file.size());
+  // The frames an xrun of the shared, non-realtime server made the live run skip cannot agree; they are bounded by
+  // what the run reports lost (a frame of 4096 samples at a 2400 hop is skipped when any of its samples is
+  // missing: at most lost / hop + 3 frames per gap), and the frames that remain must agree.
+  std::size_t present = 0;
+  for (std::size_t j = 0; j < file.size(); ++j) present += live.count(best + static_cast<std::int64_t>(j));
+  const auto lost = final_stats.value("lost_samples", std::int64_t{0}) + final_stats.value("dropped_samples", std::int64_t{0});
+  const double share = present > 0 ? static_cast<double>(best_agree) / static_cast<double>(present) : 0.0;
   std::printf(
-      "[ jack     ] offset measured %lld (predicted %lld), peaks agree in %zu of %zu frames (%.1f%%), %lld gaps\n",
-      static_cast<long long>(best), static_cast<long long>(predicted), best_agree, file.size(), 100 * share,
-      static_cast<long long>(gaps));
+      "[ jack     ] offset measured %lld (predicted %lld), peaks agree in %zu of %zu live frames (%.1f%%; %zu file "
+      "frames), %lld gaps, %lld samples lost\n",
+      static_cast<long long>(best), static_cast<long long>(predicted), best_agree, present, 100 * share, file.size(),
+      static_cast<long long>(gaps), static_cast<long long>(lost));
+  EXPECT_GE(static_cast<double>(present), static_cast<double>(file.size()) - static_cast<double>(lost) / 2400.0 - 3.0 * static_cast<double>(gaps));
   EXPECT_GE(share, 0.95);
   EXPECT_EQ(best, predicted);
   // Aligned exactly, frame k + j holds the samples of file frame j: t differs by the constant k * hop.
