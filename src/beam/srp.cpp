@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <complex>
 #include <cstring>
 #include <numbers>
 #include <stdexcept>
@@ -103,6 +104,7 @@ srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
       band_(band_bins(s.band_low_hz, s.band_high_hz, s.frame_samples, s.sample_rate_hz)),
       beta_(weighting_exponent(s)),
       subtract_(s.noise_reduction && s.noise_subtraction),
+      weighted_(s.noise_reduction),
       weighting_(s),
       noise_keep_(static_cast<float>(std::exp(-s.hop_ms / 1000.0 / noise_cross_s))),
       mag_(static_cast<std::size_t>(num_channels_) * num_bins_, 0.0f),
@@ -124,6 +126,11 @@ srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
     rate_.assign(static_cast<std::size_t>(band_.count()), 0.0f);
     residual_.assign(static_cast<std::size_t>(band_.count()), 0.0f);
     noise_power_.assign(static_cast<std::size_t>(num_channels_) * band_.count(), 0.0f);
+  }
+  if (weighted_) {
+    psf_weight_.assign(static_cast<std::size_t>(band_.count()), 0.0f);
+    psf_reach_ = 2 * max_lag_ * up_ + 2;
+    psf_.assign(static_cast<std::size_t>(2 * psf_reach_ + 1), 0.0f);
   }
   kernel_.resize(static_cast<std::size_t>(up_) * 2 * half_taps_);
   for (int phase = 0; phase < up_; ++phase) {
@@ -150,6 +157,7 @@ void srp_frequency::process(const spectra& in, energy_map& out) noexcept {
     cross_spectra_cleaned(in);
   else
     cross_spectra(in);
+  point_spread_weights(in);
   ifft_.execute();
   upsample();
   recompute(out);
@@ -280,6 +288,26 @@ void srp_frequency::cross_spectra_cleaned(const spectra& in) noexcept {
   noise_sigma_ = scale_ > 0 ? static_cast<float>(std::sqrt(window_bin_correlation * 2.0 * v) / scale_) : 0.0f;
 }
 
+void srp_frequency::point_spread_weights(const spectra& in) noexcept {
+  // With noise reduction, the weights w(k) concentrate a frame on the few bins where a source is strong; the
+  // correlation a single source leaves in a pair is then the transform of that narrow weighted band, with wide,
+  // strong sidelobes. Its spectrum is kept here (w times the band gains' pair amplitude sum_{i<j} g_i g_j, the
+  // same for every pair up to a constant) for suppress(); the correlation itself is computed only when needed.
+  psf_ready_ = false;
+  if (!weighted_) return;
+  const float* wt = in.weight.data();
+  for (int k = band_.first; k <= band_.last; ++k) {
+    double sum = 0, sum2 = 0;
+    for (int c = 0; c < num_channels_; ++c) {
+      const double g = in.gain(c)[k];
+      sum += g;
+      sum2 += g * g;
+    }
+    const double w = std::clamp(static_cast<double>(wt[k]), 0.0, 1.0);
+    psf_weight_[static_cast<std::size_t>(k - band_.first)] = static_cast<float>(0.5 * w * (sum * sum - sum2));
+  }
+}
+
 void srp_frequency::upsample() noexcept {
   // Upsample lags [-max_lag_, max_lag_] of every pair's correlation: copy the lags the kernel reaches into a
   // straight buffer (negative lags sit at the end of the inverse FFT's output), then interpolate.
@@ -333,14 +361,50 @@ void srp_frequency::mic_delays(vec3 point, double* d) const noexcept {
   for (std::size_t i = 0; i < mics_.size(); ++i) d[i] = norm(point - mics_[i]) * samples_per_m_;
 }
 
+void srp_frequency::point_spread() noexcept {
+  // P(x) = sum_k a_k cos(2 pi k x / n) / sum_k a_k: the correlation a single coherent source leaves in a pair
+  // whose bins carry the frame's weights, centred on its delay.
+  double total = 0;
+  for (float a : psf_weight_) total += a;
+  const double inv = total > 0 ? 1.0 / total : 0.0;
+  for (int j = 0; j <= psf_reach_; ++j) {
+    const double phi = 2.0 * std::numbers::pi * j / up_ / frame_samples_;
+    const std::complex<double> step(std::cos(phi), std::sin(phi));
+    std::complex<double> z = std::polar(1.0, phi * band_.first), acc = 0;
+    for (float a : psf_weight_) {
+      acc += static_cast<double>(a) * z;
+      z *= step;
+    }
+    const auto v = static_cast<float>(acc.real() * inv);
+    psf_[static_cast<std::size_t>(psf_reach_ + j)] = v;
+    psf_[static_cast<std::size_t>(psf_reach_ - j)] = v;
+  }
+  psf_ready_ = true;
+}
+
 bool srp_frequency::suppress(vec3 point, float width_samples) noexcept {
   double d[max_mics];
   mic_delays(point, d);
+  if (weighted_ && !psf_ready_) point_spread();
   for (int q = 0; q < num_pairs_; ++q) {
     const double centre = lag_position(d, q);
+    float* u = upsampled_.data() + static_cast<std::size_t>(q) * row_;
+    if (weighted_) {
+      // The source's whole correlation (its main lobe and the sidelobes a narrow weighted band gives it) is
+      // removed, scaled to the pair's value at its delay; the zeroing below then clears what the model missed.
+      const int i0 = std::clamp(static_cast<int>(std::floor(centre)), 0, row_ - 2);
+      const float f = static_cast<float>(std::clamp(centre - i0, 0.0, 1.0));
+      const float alpha = std::max(0.0f, u[i0] + f * (u[i0 + 1] - u[i0]));
+      const float* psf = psf_.data();
+      for (int t = 0; t < row_; ++t) {
+        const double x = t - centre + psf_reach_;
+        const int j = std::clamp(static_cast<int>(std::floor(x)), 0, 2 * psf_reach_ - 1);
+        const auto g = static_cast<float>(x - j);
+        u[t] -= alpha * (psf[j] + g * (psf[j + 1] - psf[j]));
+      }
+    }
     const int lo = std::max(0, static_cast<int>(std::ceil(centre - width_samples * up_)));
     const int hi = std::min(row_ - 1, static_cast<int>(std::floor(centre + width_samples * up_)));
-    float* u = upsampled_.data() + static_cast<std::size_t>(q) * row_;
     for (int t = lo; t <= hi; ++t) u[t] = 0.0f;
   }
   return true;

@@ -320,3 +320,53 @@ TEST(NoiseSubtraction, ATalkerOverTheLearntNoiseWins) {
 
 }  // namespace
 }  // namespace earshot::sim
+
+namespace earshot::sim {
+// With noise reduction the SNR weight can leave a frame a narrow band; its correlation's sidelobes are wider than
+// tracker.suppress_samples. suppress() then removes the source's modelled correlation, not only the lags around
+// its TDOAs: what is left of a single source is far below what the zeroing alone leaves (the same spectrum, its
+// narrow band made by the band gains with noise reduction off).
+TEST(NoiseReduction, SuppressionRemovesANarrowBandSourcesSidelobes) {
+  settings s = test::config("roman.conf");
+  s.noise_reduction = true;
+  s.noise_subtraction = false;
+  s.recursion_depth = 2;
+  settings plain_s = s;
+  plain_s.noise_reduction = false;
+  const sphere_grid grid(s.radii_m, s.recursion_depth);
+  const tdoa_table tdoa(grid, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
+  srp_frequency srp(s, tdoa), plain(plain_s, tdoa);
+  energy_map map(grid.num_points()), plain_map(grid.num_points());
+  const int bins = s.frame_samples / 2 + 1;
+  spectra weighted(s.num_channels, bins), gained(s.num_channels, bins);
+  std::vector<cfloat> f(static_cast<std::size_t>(bins), cfloat(1.0f, 0.0f));
+  const vec3 source{1.2, 0.8, 0.3};
+  point_source(s, source, f, weighted, false);
+  point_source(s, source, f, gained, false);
+  const double hz = s.sample_rate_hz / s.frame_samples;
+  for (int k = 0; k < bins; ++k) {
+    const float w = k * hz >= 600.0 && k * hz <= 1000.0 ? 1.0f : 0.003f;  // the weight's floor, -25 dB
+    weighted.weight[static_cast<std::size_t>(k)] = w;
+    for (int c = 0; c < s.num_channels; ++c) gained.gain(c)[k] = std::sqrt(w);
+  }
+  srp.process(weighted, map);
+  plain.process(gained, plain_map);
+  // The same correlations before suppression (the normalisations differ: S leaves the SNR weight out).
+  const peak_result first = find_peak(map), plain_first = find_peak(plain_map);
+  EXPECT_EQ(first.index, plain_first.index);
+  const float peak = first.energy, plain_peak = plain_first.energy;
+  ASSERT_GT(peak, 0.0f);
+  ASSERT_GT(plain_peak, 0.0f);
+  const auto width = static_cast<float>(s.tracker.suppress_samples);
+  ASSERT_TRUE(srp.suppress(source, width));
+  ASSERT_TRUE(plain.suppress(source, width));
+  srp.recompute(map);
+  plain.recompute(plain_map);
+  const float left = find_peak(map).energy / peak, plain_left = find_peak(plain_map).energy / plain_peak;
+  std::printf("narrow band: largest maximum left after suppression %.3f (zeroing only: %.3f) of the source's\n", left,
+              plain_left);
+  EXPECT_GT(plain_left, 0.2f);  // zeroing alone leaves sidelobes as strong maxima
+  EXPECT_LT(left, 0.1f);
+  EXPECT_LT(left, 0.25f * plain_left);
+}
+}  // namespace earshot::sim

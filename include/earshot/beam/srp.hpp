@@ -77,7 +77,10 @@ class srp_beamformer {
   virtual float energy_at(vec3 point) const noexcept = 0;
   /// Removes a found source's contribution from the frame last processed (ref. [6]: the cross-correlation of
   /// every pair is zeroed within +-width_samples of that source's TDOA), so that a later search finds the next
-  /// source and not a sidelobe of this one. Returns false when the beamformer cannot do it.
+  /// source and not a sidelobe of this one. With noise reduction (SNR weights), the frequency domain first
+  /// subtracts the source's modelled correlation from every pair (the transform of the frame's weighted band,
+  /// scaled to the pair's value at the source's TDOA): a narrow weighted band has wide, strong sidelobes that
+  /// the zeroing alone leaves as false sources. Returns false when the beamformer cannot do it.
   virtual bool suppress(vec3 /*point*/, float /*width_samples*/) noexcept { return false; }
   /// Recomputes the map from the (suppressed) correlations of the frame last processed.
   virtual void recompute(energy_map& /*out*/) noexcept {}
@@ -103,6 +106,7 @@ class srp_frequency final : public srp_beamformer {
   bin_range band_;
   double beta_;
   bool subtract_;
+  bool weighted_;                   // filter.noise_reduction: the spectra carry SNR weights
   spectral_weighting weighting_;    // without noise subtraction: the per-channel W_i, Y = W_i W_j*
   float noise_keep_;                // per-frame retention of the noise cross-spectrum average
   float min_mass_ = 1.0f;           // the update rate is at most 1 / min_mass_ (the start-up averages this many frames)
@@ -113,6 +117,11 @@ class srp_frequency final : public srp_beamformer {
   std::vector<float> noise_power_;  // num_channels x band bins: N_ii, the noise's power per channel
   double scale_ = 0;
   float noise_sigma_ = 0;
+  std::vector<float> psf_weight_;     // band bins: w(k) sum_{i<j} g_i g_j of the frame last processed
+  std::vector<float> psf_;            // its correlation at lags j / up_, j in [-psf_reach_, psf_reach_], peak 1
+  int psf_reach_ = 0;
+  bool psf_ready_ = false;
+  void point_spread() noexcept;       // psf_ from psf_weight_
   inverse_real_fft ifft_;
   int max_lag_;                       // lags [-max_lag_, max_lag_] are kept
   int up_;                            // upsampling factor
@@ -129,6 +138,7 @@ class srp_frequency final : public srp_beamformer {
   void cross_spectra(const spectra& in) noexcept;          // into ifft_.input(); sets scale_, noise_sigma_
   void cross_spectra_cleaned(const spectra& in) noexcept;  // the same with the noise cross-spectra removed
   void upsample() noexcept;                                // ifft_.output() -> upsampled_
+  void point_spread_weights(const spectra& in) noexcept;   // psf_weight_ (with noise reduction)
   static constexpr std::size_t max_mics = 64;
   /// The point's delay to every microphone, in samples, into d[max_mics] (used by energy_at and suppress).
   void mic_delays(vec3 point, double* d) const noexcept;
