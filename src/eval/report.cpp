@@ -6,6 +6,7 @@
 #include <string>
 
 #include "earshot/eval/eval.hpp"
+#include "text.hpp"
 
 namespace earshot::eval {
 namespace {
@@ -27,19 +28,9 @@ json summary_json(const error_summary& s) {
               {"right_sphere", number_or_null(s.right_sphere, any && s.right_sphere >= 0)}};
 }
 
-std::string fmt(const char* format, double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, format, v);
-  return buf;
-}
-
-std::string pad_left(const std::string& s, std::size_t width) {
-  return s.size() >= width ? s : std::string(width - s.size(), ' ') + s;
-}
-
-std::string pad_right(const std::string& s, std::size_t width) {
-  return s.size() >= width ? s : s + std::string(width - s.size(), ' ');
-}
+using text::fmt;
+using text::pad_left;
+using text::pad_right;
 
 std::string cell(const std::optional<double>& v, const char* format) { return v ? fmt(format, *v) : "-"; }
 

@@ -17,6 +17,7 @@
 #include "earshot/io/json_lines.hpp"
 #include "earshot/pipeline/run.hpp"
 #include "earshot/sim/scene.hpp"
+#include "text.hpp"
 
 namespace earshot::eval {
 
@@ -25,19 +26,9 @@ namespace {
 using nlohmann::json;
 namespace fs = std::filesystem;
 
-std::string fmt(const char* format, double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, format, v);
-  return buf;
-}
-
-std::string pad_left(const std::string& s, std::size_t width) {
-  return s.size() >= width ? s : std::string(width - s.size(), ' ') + s;
-}
-
-std::string pad_right(const std::string& s, std::size_t width) {
-  return s.size() >= width ? s : s + std::string(width - s.size(), ' ');
-}
+using text::fmt;
+using text::pad_left;
+using text::pad_right;
 
 /// A temporary folder removed at scope exit, or a given one that is kept.
 class work_folder {

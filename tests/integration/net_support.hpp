@@ -13,6 +13,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -32,6 +33,30 @@ inline std::string read_text(const std::string& path) {
   std::stringstream ss;
   ss << f.rdbuf();
   return ss.str();
+}
+
+// The audio of a simulated scene, made once per folder and duration: one white-noise source at azimuth 60 (the
+// centre of sector 6 of 36), elevation 0, 1.5 m. Made under names of its own and renamed into place, since ctest
+// runs other test processes that may want the same file at once. Returns the WAV's path.
+inline std::string scene_audio(const std::string& folder, double duration_s) {
+  namespace fs = std::filesystem;
+  fs::create_directories(folder);
+  const std::string base = folder + "/az60_" + std::to_string(static_cast<int>(duration_s));
+  if (fs::exists(base + ".wav")) return base + ".wav";
+  const std::string tmp = base + "." + std::to_string(::getpid());
+  std::ofstream sc(tmp + ".scene");
+  sc << "scene{\n  duration: " << duration_s
+     << "\n  seed: 5\n  snr_db: 30\n  source_1{\n    signal: white\n    level_db: 0\n    motion: fixed\n"
+        "    position_1{ azimuth: 60 elevation: 0 distance: 1.5 }\n  }\n}\n";
+  sc.close();
+  fs::rename(tmp + ".scene", base + ".scene");
+  const std::string cmd = std::string(EARSHOT_BINARY) + " simulate --config " + EARSHOT_SOURCE_DIR +
+                          "/configs/roman.conf --scene " + base + ".scene --output " + tmp + ".wav --truth " + tmp +
+                          ".truth.json 2>/dev/null";
+  if (run_command(cmd) != 0) return "";
+  fs::rename(tmp + ".truth.json", base + ".truth.json");
+  fs::rename(tmp + ".wav", base + ".wav");
+  return base + ".wav";
 }
 
 inline int free_port() {

@@ -25,23 +25,9 @@ using namespace net_test;
 const std::string artifacts = fs::path(EARSHOT_BINARY).parent_path().string() + "/test-artifacts/http";
 
 std::string scene_audio() {
-  fs::create_directories(artifacts);
-  const std::string base = artifacts + "/az60_90";
-  if (fs::exists(base + ".wav")) return base + ".wav";
-  std::ofstream sc(base + ".scene." + std::to_string(::getpid()));
-  sc << "scene{\n  duration: 90\n  seed: 5\n  snr_db: 30\n  source_1{\n    signal: white\n    motion: fixed\n"
-        "    position_1{ azimuth: 60 elevation: 0 distance: 1.5 }\n  }\n}\n";
-  sc.close();
-  fs::rename(base + ".scene." + std::to_string(::getpid()), base + ".scene");
-  // Made under a name of its own and renamed, as other test processes may want the same file at once.
-  const std::string tmp = base + "." + std::to_string(::getpid());
-  const std::string cmd = std::string(EARSHOT_BINARY) + " simulate --config " + EARSHOT_SOURCE_DIR +
-                          "/configs/roman.conf --scene " + base + ".scene --output " + tmp + ".wav --truth " + tmp +
-                          ".truth.json 2>/dev/null";
-  EXPECT_EQ(run_command(cmd), 0) << cmd;
-  fs::rename(tmp + ".truth.json", base + ".truth.json");
-  fs::rename(tmp + ".wav", base + ".wav");
-  return base + ".wav";
+  const std::string wav = net_test::scene_audio(artifacts, 90);
+  EXPECT_FALSE(wav.empty()) << "earshot simulate failed";
+  return wav;
 }
 
 // Reads until the peer closes or `timeout` passes; `closed` tells which.

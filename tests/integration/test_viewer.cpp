@@ -44,24 +44,9 @@ constexpr double source_azimuth_deg = 60.0;
 constexpr int source_sector = 6;
 
 std::string scene_audio(double duration_s) {
-  fs::create_directories(artifacts);
-  const std::string base = artifacts + "/az60_" + std::to_string(static_cast<int>(duration_s));
-  if (fs::exists(base + ".wav")) return base + ".wav";
-  std::ofstream sc(base + ".scene." + std::to_string(::getpid()));
-  sc << "scene{\n  duration: " << duration_s
-     << "\n  seed: 5\n  snr_db: 30\n  source_1{\n    signal: white\n    level_db: 0\n    motion: fixed\n"
-        "    position_1{ azimuth: 60 elevation: 0 distance: 1.5 }\n  }\n}\n";
-  sc.close();
-  fs::rename(base + ".scene." + std::to_string(::getpid()), base + ".scene");
-  // Made under a name of its own and renamed: ctest runs other tests (processes) that want the same file.
-  const std::string tmp = base + "." + std::to_string(::getpid());
-  const std::string cmd = std::string(EARSHOT_BINARY) + " simulate --config " + source_dir +
-                          "/configs/roman.conf --scene " + base + ".scene --output " + tmp + ".wav --truth " + tmp +
-                          ".truth.json 2>/dev/null";
-  EXPECT_EQ(run_command(cmd), 0) << cmd;
-  fs::rename(tmp + ".truth.json", base + ".truth.json");
-  fs::rename(tmp + ".wav", base + ".wav");
-  return base + ".wav";
+  const std::string wav = net_test::scene_audio(artifacts, duration_s);
+  EXPECT_FALSE(wav.empty()) << "earshot simulate failed";
+  return wav;
 }
 
 double angle_diff_deg(double a, double b) {
