@@ -53,25 +53,30 @@ nlohmann::json suite_eval(const std::string& dir, const std::string& config, con
   return simulate_run_eval(dir, config, read_text(source_path("scenes/suite/" + scene)));
 }
 
-TEST(Rooms, TalkerRt05Snr20Roman6) {
-  // The target: RT60 0.5 s, SNR 20 dB, one talker 1-3 m away, roman6: median direction error of
-  // `estimate` <= 2 deg and >= 95 % of active frames within 10 deg (the estimate is null for the first n frames).
-  const std::string dir = temp_dir("rooms-talker");
+/// The first target: RT60 0.5 s, SNR 20 dB, one talker 1, 2 and 3 m away, roman6: median direction error
+/// of `estimate` <= 2 deg and a share of active frames within 10 deg of at least `share` (the estimate is null for
+/// the first n frames). At 3 m, beyond the room's critical distance (about 0.8 m), the median is 3.0-3.3 deg (not met
+/// yet): guarded at 4 deg.
+void talker_at_1_2_3_m(const std::string& dir, bool noise_reduction, double share) {
   const std::string base = read_text(source_path("scenes/suite/rt05_snr20_talker.scene"));
   for (const char* distance : {"1", "2", "3"}) {
     std::string scene = base;
     const auto at = scene.find("distance: 2 }");
     ASSERT_NE(at, std::string::npos);
     scene.replace(at, 13, std::string("distance: ") + distance + " }");
-    const auto r = simulate_run_eval(dir, config_with(dir, "roman.conf", false), scene);
+    const auto r = simulate_run_eval(dir, config_with(dir, "roman.conf", noise_reduction), scene);
     const auto& e = r["estimate"];
-    std::printf("rt05 snr20 talker %s m roman6: estimate median %.2f deg, within 10 deg %.3f\n", distance,
-                e["median_deg"].get<double>(), e["within_10_deg"].get<double>());
-    // Met at 1 and 2 m (0.61 and 0.76 deg); at 3 m, beyond the room's critical distance (about 0.8 m), the median
-    // is 3.0 deg (not met yet): guarded at 4 deg.
+    std::printf("rt05 snr20 talker %s m roman6, noise reduction %s: estimate median %.2f deg, within 10 deg %.3f\n",
+                distance, noise_reduction ? "on" : "off", e["median_deg"].get<double>(),
+                e["within_10_deg"].get<double>());
     EXPECT_LE(e["median_deg"].get<double>(), std::string(distance) == "3" ? 4.0 : 2.0) << distance;
-    EXPECT_GE(e["within_10_deg"].get<double>(), 0.95) << distance;
+    EXPECT_GE(e["within_10_deg"].get<double>(), share) << distance;
   }
+}
+
+TEST(Rooms, TalkerRt05Snr20Roman6) {
+  // Met at 1 and 2 m (0.61 and 0.76 deg; within 10 deg 100 / 99.4 / 99.4 %).
+  talker_at_1_2_3_m(temp_dir("rooms-talker"), false, 0.95);
 }
 
 TEST(Rooms, FanAloneIsNotASourceWithNoiseReduction) {
@@ -99,23 +104,9 @@ TEST(Rooms, FanAloneIsNotASourceWithNoiseReduction) {
 TEST(Rooms, TalkerRt05Snr20Roman6WithNoiseReduction) {
   // Target 1 with filter.noise_reduction on (SNR weight, reverberation estimate, noise cross-spectrum
   // subtraction). Measured 1 / 2 / 3 m: median 0.63 / 0.93 / 3.34 deg, within 10 deg 0.980 / 0.947 / 0.973.
-  // The median meets the target (<= 2 deg) at 1 and 2 m (3 m: 4 deg guard, as without noise reduction); the share
-  // within 10 deg just misses 0.95 at 2 m (after long pauses the two-step average holds the cleaned noise
-  // frames): guarded at 0.9 (docs/ACCURACY.md "Rooms").
-  const std::string dir = temp_dir("rooms-talker-nr");
-  const std::string base = read_text(source_path("scenes/suite/rt05_snr20_talker.scene"));
-  for (const char* distance : {"1", "2", "3"}) {
-    std::string scene = base;
-    const auto at = scene.find("distance: 2 }");
-    ASSERT_NE(at, std::string::npos);
-    scene.replace(at, 13, std::string("distance: ") + distance + " }");
-    const auto r = simulate_run_eval(dir, config_with(dir, "roman.conf", true), scene);
-    const auto& e = r["estimate"];
-    std::printf("rt05 snr20 talker %s m roman6, noise reduction on: estimate median %.2f deg, within 10 deg %.3f\n",
-                distance, e["median_deg"].get<double>(), e["within_10_deg"].get<double>());
-    EXPECT_LE(e["median_deg"].get<double>(), std::string(distance) == "3" ? 4.0 : 2.0) << distance;
-    EXPECT_GE(e["within_10_deg"].get<double>(), 0.9) << distance;
-  }
+  // The median meets the target (<= 2 deg) at 1 and 2 m; the share within 10 deg just misses 0.95 at 2 m (after
+  // long pauses the two-step average holds the cleaned noise frames): guarded at 0.9 (docs/ACCURACY.md "Rooms").
+  talker_at_1_2_3_m(temp_dir("rooms-talker-nr"), true, 0.9);
 }
 
 /// The talker's share of its scored frames with the estimate within 10 deg, with a fan `scene` at some level.
