@@ -135,18 +135,24 @@ TEST(rt, capture_path_allocates_nothing_raw) { check_capture_path(false); }
 TEST(rt, capture_path_allocates_nothing_filtered) { check_capture_path(true); }
 #endif
 
-TEST(rt, pipeline_process_allocates_nothing_after_warm_up) {
-  const earshot::settings s = earshot::test::config("roman.conf");
+namespace {
+// Warms a pipeline up on a point source, then counts the allocations of 25 more frames (25 > average.n: the
+// averaging window wraps). Returns the last frame's result.
+earshot::frame_result frames_after_warm_up(const earshot::settings& s, long& allocated) {
   earshot::pipeline p(s);
   const earshot::audio_frame f = earshot::test::point_source_frame(s, {1.0, 0.5, 0.2}, 3);
   earshot::frame_result r;
   for (int i = 0; i < 3; ++i) p.process(f, r);
+  allocation_guard g;
+  for (int i = 0; i < 25; ++i) p.process(f, r);
+  allocated = g.count();
+  return r;
+}
+}  // namespace
+
+TEST(rt, pipeline_process_allocates_nothing_after_warm_up) {
   long allocated = 0;
-  {
-    allocation_guard g;
-    for (int i = 0; i < 25; ++i) p.process(f, r);  // 25 > average.n: the averaging window wraps
-    allocated = g.count();
-  }
+  const earshot::frame_result r = frames_after_warm_up(earshot::test::config("roman.conf"), allocated);
   EXPECT_EQ(allocated, 0);
   EXPECT_TRUE(r.active);
 }
@@ -154,16 +160,8 @@ TEST(rt, pipeline_process_allocates_nothing_after_warm_up) {
 TEST(rt, pipeline_with_noise_reduction_allocates_nothing_after_warm_up) {
   earshot::settings s = earshot::test::config("roman.conf");
   s.noise_reduction = true;  // MCRA, SNR weight, per-pair noise cross-spectra (issue 6)
-  earshot::pipeline p(s);
-  const earshot::audio_frame f = earshot::test::point_source_frame(s, {1.0, 0.5, 0.2}, 3);
-  earshot::frame_result r;
-  for (int i = 0; i < 3; ++i) p.process(f, r);
   long allocated = 0;
-  {
-    allocation_guard g;
-    for (int i = 0; i < 25; ++i) p.process(f, r);
-    allocated = g.count();
-  }
+  const earshot::frame_result r = frames_after_warm_up(s, allocated);
   EXPECT_EQ(allocated, 0);
   EXPECT_TRUE(std::isfinite(r.peak_energy));
 }
