@@ -7,24 +7,16 @@
 //        node plot_probe.mjs --png-ink A.png B.png ...   (decodes each PNG in the browser: size and the share of
 //                                                         pixels that are not white)
 // Used by tests/integration/test_plot.cpp, which makes the assertions.
-import { createRequire } from 'node:module';
-import { existsSync, readFileSync } from 'node:fs';
-import { fileURLToPath, pathToFileURL } from 'node:url';
+import { readFileSync } from 'node:fs';
+import { pathToFileURL } from 'node:url';
 import path from 'node:path';
+import { fail, launch_chromium } from './launch.mjs';
 
-const here = path.dirname(fileURLToPath(import.meta.url));
-const require = createRequire(path.join(here, '..', '..', 'viewer', 'package.json'));
-const chromium_path = process.env.EARSHOT_CHROMIUM || '/usr/bin/chromium';
 const args = process.argv.slice(2);
 const png_ink = args[0] === '--png-ink';
 const [page_path, shot] = args;
-const fail = (msg) => { console.log(JSON.stringify({ ok: false, error: msg })); process.exit(1); };
-if (!existsSync(chromium_path)) fail(`chromium not found at ${chromium_path} (scripts/setup.sh full installs it)`);
-let chromium;
-try { ({ chromium } = require('playwright-core')); } catch (e) { fail(`playwright-core missing in viewer/node_modules (run scripts/setup.sh): ${e}`); }
 
-const browser = await chromium.launch({ executablePath: chromium_path,
-  args: ['--no-sandbox', '--disable-dev-shm-usage', '--enable-unsafe-swiftshader', '--use-angle=swiftshader'] });
+const browser = await launch_chromium();
 try {
   if (png_ink) {
     const page = await browser.newPage();
