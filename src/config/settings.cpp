@@ -710,6 +710,8 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
                             {"new_source_prior", false},
                             {"confirm_frames", false},
                             {"remove_after_s", false},
+                            {"reidentify_s", false},
+                            {"reidentify_deg", false},
                             {"resample_threshold", false}},
                            {});
     tracker_settings& tr = st.tracker;
@@ -731,6 +733,10 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
         "a probability, in (0, 1)");
     ck.integer(t, "confirm_frames", tr.confirm_frames, in_range(1, 100), "frames, an integer in [1, 100]");
     ck.number(t, "remove_after_s", tr.remove_after_s, in_range(0.0, 60.0), "seconds, in [0, 60]");
+    ck.number(t, "reidentify_s", tr.reidentify_s, in_range(0.0, 60.0), "seconds, in [0, 60]");
+    ck.number(
+        t, "reidentify_deg", tr.reidentify_deg, [](double v) { return v > 0.0 && v <= 180.0; },
+        "degrees, > 0 and <= 180");
     ck.number(t, "resample_threshold", tr.resample_threshold, in_range(0.0, 1.0), "a share of particles, in [0, 1]");
   }
 
@@ -859,6 +865,8 @@ std::string to_config_text(const settings& s) {
   o << "  new_source_prior: " << num(tr.new_source_prior) << "  # a real observation is a new source\n";
   o << "  confirm_frames: " << tr.confirm_frames << "  # observed frames before a track is reported\n";
   o << "  remove_after_s: " << num(tr.remove_after_s) << "  # s of low existence before a track is removed\n";
+  o << "  reidentify_s: " << num(tr.reidentify_s) << "  # s a removed track's id waits for its source (0: off)\n";
+  o << "  reidentify_deg: " << num(tr.reidentify_deg) << "  # degrees, a new track this close takes it\n";
   o << "  resample_threshold: " << num(tr.resample_threshold) << "  # share of particles (effective sample size)\n";
   o << "}\n";
   o << "jack_ports{\n";

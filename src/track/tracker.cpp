@@ -50,6 +50,8 @@ tracker::tracker(const settings& s)
       new_prior_(s.tracker.new_source_prior),
       confirm_frames_(std::max(1, s.tracker.confirm_frames)),
       remove_after_s_(s.tracker.remove_after_s),
+      reidentify_s_(s.tracker.reidentify_s),
+      cos_reidentify_(std::cos(deg_to_rad(s.tracker.reidentify_deg))),
       resample_threshold_(s.tracker.resample_threshold),
       rng_(static_cast<std::uint64_t>(s.tracker.seed)) {
   r_min_ = s.radii_m.empty() ? 0.3 : *std::min_element(s.radii_m.begin(), s.radii_m.end());
@@ -122,10 +124,45 @@ void tracker::spawn(filter& f, vec3 at) noexcept {
   f.existence = 0.5f;
   f.activity = 0.5f;
   f.observed = 1.0f;
-  if (f.observed_frames >= confirm_frames_) {
-    f.confirmed = true;
+  if (f.observed_frames >= confirm_frames_) confirm(f);
+}
+
+void tracker::confirm(filter& f) noexcept {
+  f.confirmed = true;
+  track now;
+  estimate(f, now);
+  const vec3 u = normalized(now.position.position);
+  removed_track* best = nullptr;
+  double best_cos = cos_reidentify_;
+  for (auto& m : removed_) {
+    if (m.id == 0) continue;
+    const double c = dot(u, m.direction);
+    if (c >= best_cos) {
+      best_cos = c;
+      best = &m;
+    }
+  }
+  if (best != nullptr) {
+    f.id = best->id;
+    best->id = 0;
+  } else {
     f.id = next_id_++;
   }
+}
+
+void tracker::remember(const filter& f) noexcept {
+  if (reidentify_s_ <= 0) return;
+  removed_track* slot = &removed_[0];  // a free entry, or else the oldest
+  for (auto& m : removed_) {
+    if (m.id == 0) {
+      slot = &m;
+      break;
+    }
+    if (m.frame < slot->frame) slot = &m;
+  }
+  track last;
+  estimate(f, last);
+  *slot = {f.id, normalized(last.position.position), last.position.distance_m, frame_};
 }
 
 void tracker::predict(filter& f) noexcept {
@@ -359,6 +396,9 @@ void tracker::estimate(const filter& f, track& out) const noexcept {
 void tracker::process(const potential_set& obs, track_set& out) noexcept {
   out.count = 0;
   if (max_sources_ == 0) return;
+  ++frame_;
+  for (auto& m : removed_)
+    if (m.id != 0 && static_cast<double>(frame_ - m.frame) * dt_ > reidentify_s_ + 1e-9) m.id = 0;
   num_obs_ = 0;
   const int count = std::min(obs.count, q_max_);
   for (int q = 0; q < count; ++q)
@@ -380,15 +420,17 @@ void tracker::process(const potential_set& obs, track_set& out) noexcept {
     update_weights(f, s);
     if (!f.confirmed) {
       if (f.observed > 0.5f && ++f.observed_frames >= confirm_frames_) {
-        f.confirmed = true;
-        f.id = next_id_++;
+        confirm(f);
       } else if (f.existence < tentative_drop) {
         f.used = false;
       }
     } else {
       f.low_s = f.existence < remove_level ? f.low_s + dt_ : 0.0;
       const double hold = remove_after_s_ * std::min(1.0, f.observed_s / mature_s);
-      if (f.low_s >= hold - 1e-9) f.used = false;
+      if (f.low_s >= hold - 1e-9) {
+        remember(f);
+        f.used = false;
+      }
     }
   }
 

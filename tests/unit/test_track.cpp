@@ -1,8 +1,8 @@
 // SPDX-License-Identifier: MIT
 // Unit tests of the tracker stage (track/): the random numbers, P_q, the particle filter on fixed synthetic
-// observations with a seeded RNG (confirmation, accuracy, motion, removal, clutter, several sources, repeatability),
-// the potential-source search on synthetic point sources (frequency domain and the time-domain fallback), the
-// tracker{} config block and the frame line's tracks.
+// observations with a seeded RNG (confirmation, accuracy, motion, removal, re-identification, clutter, several
+// sources, repeatability), the potential-source search on synthetic point sources (frequency domain and the
+// time-domain fallback), the tracker{} config block and the frame line's tracks.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -172,6 +172,105 @@ TEST(tracker, survives_a_short_pause_without_a_new_id) {
   EXPECT_GT(out.items[0].activity, 0.9f);
 }
 
+namespace {
+
+/// The ids of the tracks around a pause.
+struct pause_ids {
+  std::int64_t before = 0, after = 0;  // 0: not one track
+  bool removed = false;                // no track was held at the end of the pause
+};
+
+/// A source at azimuth 30 observed for 2 s, then nothing for pause_s, then a source at resume_azimuth for 1 s.
+pause_ids ids_across_a_pause(const settings& s, double pause_s, double resume_azimuth) {
+  const double hop_s = s.hop_samples / s.sample_rate_hz;
+  const auto frames = [&](double t) { return static_cast<int>(std::lround(t / hop_s)); };
+  tracker tr(s);
+  observer obs(12);
+  track_set out;
+  pause_ids r;
+  for (int f = 0; f < frames(2.0); ++f) tr.process(set_of({obs.see({30, 0, 1.5})}), out);
+  if (out.count == 1) r.before = out.items[0].id;
+  for (int f = 0; f < frames(pause_s); ++f) tr.process(set_of({}), out);
+  r.removed = out.count == 0 && tr.num_tracks() == 0;
+  for (int f = 0; f < frames(1.0); ++f) tr.process(set_of({obs.see({resume_azimuth, 0, 1.5})}), out);
+  if (out.count == 1) r.after = out.items[0].id;
+  return r;
+}
+
+}  // namespace
+
+TEST(tracker, a_source_that_resumes_at_its_place_after_its_removal_keeps_its_id) {
+  const pause_ids r = ids_across_a_pause(roman(), 1.5, 30);  // the removal hold is 0.9 s
+  EXPECT_TRUE(r.removed);
+  EXPECT_EQ(r.before, 1);
+  EXPECT_EQ(r.after, 1);
+}
+
+TEST(tracker, a_source_that_resumes_40_degrees_away_gets_a_new_id) {
+  const pause_ids r = ids_across_a_pause(roman(), 1.5, 70);
+  EXPECT_TRUE(r.removed);
+  EXPECT_EQ(r.before, 1);
+  EXPECT_EQ(r.after, 2);
+}
+
+TEST(tracker, a_source_that_resumes_later_than_reidentify_s_gets_a_new_id) {
+  const settings s = roman();
+  ASSERT_DOUBLE_EQ(s.tracker.reidentify_s, 2.0);
+  const pause_ids r = ids_across_a_pause(s, 3.0, 30);  // removed 0.9 s into the pause, confirmed 2.25 s later
+  EXPECT_TRUE(r.removed);
+  EXPECT_EQ(r.before, 1);
+  EXPECT_EQ(r.after, 2);
+}
+
+TEST(tracker, reidentify_s_0_gives_every_new_track_a_new_id) {
+  settings s = roman();
+  s.tracker.reidentify_s = 0;
+  const pause_ids r = ids_across_a_pause(s, 1.5, 30);
+  EXPECT_TRUE(r.removed);
+  EXPECT_EQ(r.before, 1);
+  EXPECT_EQ(r.after, 2);
+}
+
+TEST(tracker, two_sources_removed_together_each_get_their_own_id_back) {
+  // With reidentify_deg 60 both removed tracks are candidates for each new one: the closest in angle wins.
+  for (const double deg : {10.0, 60.0}) {
+    SCOPED_TRACE(deg);
+    settings s = roman();
+    s.tracker.reidentify_deg = deg;
+    tracker tr(s);
+    observer obs(13);
+    track_set out;
+    const vec3 a{30, 0, 1.5}, b{-10, 0, 2.5};
+    // As with two talkers: the louder source alternates, the other is a secondary maximum.
+    const auto both = [&](int frames, bool a_leads) {
+      for (int f = 0; f < frames; ++f) {
+        const bool a_first = ((f / 7) % 2 == 0) == a_leads;
+        potential_source first = obs.see(a_first ? a : b), second = obs.see(a_first ? b : a, 0.8f);
+        second.novelty = 0.5f;
+        tr.process(set_of({first, second}), out);
+      }
+    };
+    const auto id_near = [&](vec3 at) -> std::int64_t {
+      for (int i = 0; i < out.count; ++i)
+        if (error_deg(out.items[static_cast<std::size_t>(i)], at) < 5.0)
+          return out.items[static_cast<std::size_t>(i)].id;
+      return 0;
+    };
+    both(40, true);
+    ASSERT_EQ(out.count, 2);
+    const std::int64_t id_a = id_near(a), id_b = id_near(b);
+    ASSERT_NE(id_a, 0);
+    ASSERT_NE(id_b, 0);
+    for (int f = 0; f < 30; ++f) tr.process(set_of({}), out);  // 1.5 s: both removed
+    EXPECT_EQ(out.count, 0);
+    EXPECT_EQ(tr.num_tracks(), 0);
+    both(40, false);  // b's track comes back first, with a's removed track 40 degrees away
+    ASSERT_EQ(out.count, 2);
+    EXPECT_EQ(id_near(a), id_a);
+    EXPECT_EQ(id_near(b), id_b);
+  }
+}
+
 TEST(tracker, follows_a_source_moving_at_30_degrees_per_second) {
   const settings s = roman();
   const double hop_s = s.hop_samples / s.sample_rate_hz;
@@ -278,7 +377,7 @@ TEST(tracker, same_seed_repeats_exactly_and_another_seed_differs) {
   EXPECT_NE(a, c);
 }
 
-TEST(tracker, never_reuses_ids_and_holds_at_most_max_sources) {
+TEST(tracker, gives_sources_elsewhere_new_ids_and_holds_at_most_max_sources) {
   settings s = roman();
   s.tracker.max_sources = 3;
   tracker tr(s);
@@ -463,10 +562,12 @@ TEST(tracker_config, defaults_values_and_round_trip) {
   EXPECT_TRUE(d.tracker.enabled);
   EXPECT_EQ(d.tracker.potential_sources, 4);
   EXPECT_EQ(d.tracker.particles, 500);
+  EXPECT_DOUBLE_EQ(d.tracker.reidentify_s, 2.0);
+  EXPECT_DOUBLE_EQ(d.tracker.reidentify_deg, 10.0);
   const settings s = with_tracker_block(
       "tracker{ enabled: off potential_sources: 2 particles: 200 seed: 9 max_sources: 5 suppress_samples: 3\n"
       " direction_sigma_deg: 4 inverse_distance_sigma: 1.5 new_source_prior: 0.2 confirm_frames: 4\n"
-      " remove_after_s: 0.3 resample_threshold: 0.6 }");
+      " remove_after_s: 0.3 reidentify_s: 1.5 reidentify_deg: 20 resample_threshold: 0.6 }");
   EXPECT_FALSE(s.tracker.enabled);
   EXPECT_EQ(s.tracker.potential_sources, 2);
   EXPECT_EQ(s.tracker.particles, 200);
@@ -478,6 +579,8 @@ TEST(tracker_config, defaults_values_and_round_trip) {
   EXPECT_DOUBLE_EQ(s.tracker.new_source_prior, 0.2);
   EXPECT_EQ(s.tracker.confirm_frames, 4);
   EXPECT_DOUBLE_EQ(s.tracker.remove_after_s, 0.3);
+  EXPECT_DOUBLE_EQ(s.tracker.reidentify_s, 1.5);
+  EXPECT_DOUBLE_EQ(s.tracker.reidentify_deg, 20.0);
   EXPECT_DOUBLE_EQ(s.tracker.resample_threshold, 0.6);
   // --print-config output reads back to the same tracker settings.
   const settings back = settings_from_tree(config::parse_text(to_config_text(s), "p.conf"), "p.conf");
@@ -485,18 +588,22 @@ TEST(tracker_config, defaults_values_and_round_trip) {
   EXPECT_EQ(back.tracker.particles, s.tracker.particles);
   EXPECT_EQ(back.tracker.seed, s.tracker.seed);
   EXPECT_DOUBLE_EQ(back.tracker.remove_after_s, s.tracker.remove_after_s);
+  EXPECT_DOUBLE_EQ(back.tracker.reidentify_s, s.tracker.reidentify_s);
+  EXPECT_DOUBLE_EQ(back.tracker.reidentify_deg, s.tracker.reidentify_deg);
   EXPECT_DOUBLE_EQ(back.tracker.inverse_distance_sigma, s.tracker.inverse_distance_sigma);
 }
 
 TEST(tracker_config, every_bad_value_is_reported_with_its_key_path) {
   const std::string all = problems_of(
       "tracker{\n enabled: maybe\n particles: 5\n potential_sources: 9\n remove_after_s: -1\n"
-      " new_source_prior: 1\n partcles: 100\n}");
+      " new_source_prior: 1\n partcles: 100\n reidentify_s: 61\n reidentify_deg: 0\n}");
   EXPECT_NE(all.find("tracker.enabled"), std::string::npos) << all;
   EXPECT_NE(all.find("tracker.particles"), std::string::npos) << all;
   EXPECT_NE(all.find("tracker.potential_sources"), std::string::npos) << all;
   EXPECT_NE(all.find("tracker.remove_after_s"), std::string::npos) << all;
   EXPECT_NE(all.find("tracker.new_source_prior"), std::string::npos) << all;
+  EXPECT_NE(all.find("tracker.reidentify_s"), std::string::npos) << all;
+  EXPECT_NE(all.find("tracker.reidentify_deg"), std::string::npos) << all;
   EXPECT_NE(all.find("did you mean 'particles'"), std::string::npos) << all;
   EXPECT_NE(all.find("t.conf:7:"), std::string::npos) << all;  // file:line of particles: 5
 }

@@ -28,6 +28,8 @@ struct tracker_settings {
   double new_source_prior = 0.1;        ///< tracker.new_source_prior: a real observation is a new source
   int confirm_frames = 3;               ///< tracker.confirm_frames: observed frames before a track is reported
   double remove_after_s = 0.4;          ///< tracker.remove_after_s: existence low this long: the track is removed
+  double reidentify_s = 2.0;            ///< tracker.reidentify_s: a removed track's id waits this long (0: off)
+  double reidentify_deg = 10.0;         ///< tracker.reidentify_deg: for a new track within this angle
   double resample_threshold = 0.5;      ///< tracker.resample_threshold: resample below this share of particles
 };
 

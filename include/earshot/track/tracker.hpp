@@ -34,8 +34,8 @@
 // with probability 0.9 per frame), updated with the odds P_j / (1 - P_j).
 //
 // Life of a track: an observation whose "new source" probability exceeds 0.5 starts a tentative track (particles
-// spread around it by the observation model's sigmas); it is confirmed, given the next id (1, 2, ..., never
-// reused) and reported once it has been observed (P_j > 0.5) in tracker.confirm_frames frames, the first
+// spread around it by the observation model's sigmas); it is confirmed, given an id (1, 2, ...: see Ids below)
+// and reported once it has been observed (P_j > 0.5) in tracker.confirm_frames frames, the first
 // included; it is dropped if its existence falls below 0.25 before. A confirmed track is removed once its
 // existence has stayed below 0.5 for tracker.remove_after_s. With the defaults (50 ms hop) an unobserved track
 // is removed 0.9 s after its last observation: a talker's pauses (up to about 0.8 s) keep their track, a source
@@ -44,6 +44,13 @@
 // time the source has been observed, reaching their full values after 1 s of observation. A track built on a
 // few frames, such as the reflections that follow a door slam for 0.2-0.4 s, is removed about 0.5 s after its
 // last observation instead of 0.9 s. At most tracker.max_sources tracks (tentative included) are held.
+// Ids: 1, 2, ... in order of confirmation, reused only by re-identification: a confirmed track that is removed is
+// remembered for tracker.reidentify_s (its id, its direction and distance at removal: what it last reported, one
+// prediction step on); a track confirmed within that time whose estimated direction is within
+// tracker.reidentify_deg of a remembered one takes the id of the closest in angle, and that memory is cleared.
+// So a talker who pauses longer than the removal hold and resumes at the same place keeps the id; a source that
+// starts elsewhere, or later, gets the next new id. A remembered id belongs to a removed track: no two tracks
+// hold an id at once. At most max_tracks tracks are remembered (when full, the oldest is forgotten).
 // Reported position: the particles' weighted mean direction at the distance 1 / (weighted mean of 1/r); velocity:
 // the weighted mean velocity.
 //
@@ -65,7 +72,7 @@ namespace earshot {
 inline constexpr int max_tracks = 16;
 
 struct track {
-  std::int64_t id = 0;     ///< 1, 2, ...; never reused
+  std::int64_t id = 0;     ///< 1, 2, ...; reused only by re-identification (above)
   located_point position;  ///< array frame; direction: weighted mean of the particles, distance 1 / mean(1/r)
   vec3 velocity_m_s;       ///< weighted mean of the particles' velocities
   float activity = 0.0f;   ///< P(A_j | O^t): the source is sounding now
@@ -102,7 +109,17 @@ class tracker {
     std::array<double, max_potential_sources> p_obs{};  // p(O_q | j) / uniform
   };
 
+  /// A removed confirmed track, remembered for re-identification (id 0: a free entry).
+  struct removed_track {
+    std::int64_t id = 0;
+    vec3 direction;          // unit vector, array frame
+    double distance_m = 0;   // kept with it, not compared: the distance is loose beyond about 1.5 m
+    std::int64_t frame = 0;  // frame of removal (frame_)
+  };
+
   void spawn(filter& f, vec3 at) noexcept;
+  void confirm(filter& f) noexcept;         // gives it a remembered track's id, or the next one
+  void remember(const filter& f) noexcept;  // as it is removed
   void predict(filter& f) noexcept;
   void likelihoods(filter& f, const potential_set& obs) noexcept;
   void associate(const potential_set& obs) noexcept;
@@ -121,12 +138,15 @@ class tracker {
   double new_prior_;
   int confirm_frames_;
   double remove_after_s_;
+  double reidentify_s_, cos_reidentify_;
   double resample_threshold_;
   std::array<float, 3> a_{}, b_{};  // per kind of particle
   std::vector<std::uint8_t> kind_;  // per particle slot
   std::vector<filter> filters_;
   int num_active_ = 0;
   std::int64_t next_id_ = 1;
+  std::int64_t frame_ = 0;  // frames processed
+  std::array<removed_track, max_tracks> removed_{};
   track_rng rng_;
   std::vector<float> scratch_;  // resampling: 6 x n
   std::vector<double> cumulative_;
