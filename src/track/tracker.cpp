@@ -124,27 +124,36 @@ void tracker::spawn(filter& f, vec3 at) noexcept {
   f.existence = 0.5f;
   f.activity = 0.5f;
   f.observed = 1.0f;
+  f.heard = u0;
+  f.unheard_frames = 0;
   if (f.observed_frames >= confirm_frames_) confirm(f);
 }
 
 void tracker::confirm(filter& f) noexcept {
   f.confirmed = true;
-  track now;
-  estimate(f, now);
-  const vec3 u = normalized(now.position.position);
-  removed_track* best = nullptr;
+  const vec3 u = direction(f);
+  // The closest in angle, within reidentify_deg: a remembered track, or a confirmed one that has lost its source.
+  removed_track* memory = nullptr;
+  filter* lost = nullptr;
   double best_cos = cos_reidentify_;
-  for (auto& m : removed_) {
-    if (m.id == 0) continue;
-    const double c = dot(u, m.direction);
-    if (c >= best_cos) {
-      best_cos = c;
-      best = &m;
+  if (reidentify_s_ > 0) {
+    for (auto& m : removed_) {
+      if (m.id == 0) continue;
+      const double c = dot(u, m.direction);
+      if (c >= best_cos) best_cos = c, memory = &m, lost = nullptr;
+    }
+    for (auto& g : filters_) {
+      if (!g.used || !g.confirmed || &g == &f || g.unheard_frames < f.observed_frames) continue;
+      const double c = dot(u, g.heard);
+      if (c >= best_cos) best_cos = c, lost = &g, memory = nullptr;
     }
   }
-  if (best != nullptr) {
-    f.id = best->id;
-    best->id = 0;
+  if (memory != nullptr) {
+    f.id = memory->id;
+    memory->id = 0;
+  } else if (lost != nullptr) {
+    f.id = lost->id;
+    lost->used = false;
   } else {
     f.id = next_id_++;
   }
@@ -162,7 +171,17 @@ void tracker::remember(const filter& f) noexcept {
   }
   track last;
   estimate(f, last);
-  *slot = {f.id, normalized(last.position.position), last.position.distance_m, frame_};
+  *slot = {f.id, f.heard, last.position.distance_m, frame_};
+}
+
+vec3 tracker::direction(const filter& f) const noexcept {
+  double dx = 0, dy = 0, dz = 0;
+  for (std::size_t i = 0; i < static_cast<std::size_t>(n_); ++i) {
+    dx += f.w[i] * f.ux[i];
+    dy += f.w[i] * f.uy[i];
+    dz += f.w[i] * f.uz[i];
+  }
+  return normalized(vec3{dx, dy, dz});
 }
 
 void tracker::predict(filter& f) noexcept {
@@ -328,7 +347,13 @@ void tracker::update_weights(filter& f, int slot) noexcept {
   // Existence (eq. 23), activity (eqs. 24-25).
   const double e = f.existence;
   const double e_new = pj + (1.0 - pj) * p0 * e / (1.0 - (1.0 - p0) * e);
-  if (pj > 0.5) f.observed_s += dt_;
+  if (pj > 0.5) {
+    f.observed_s += dt_;
+    f.heard = direction(f);
+    f.unheard_frames = 0;
+  } else {
+    ++f.unheard_frames;
+  }
   const double max_odds = max_existence / (1.0 - max_existence) * std::min(1.0, f.observed_s / mature_s);
   const double cap = std::max(static_cast<double>(remove_level), max_odds / (1.0 + max_odds));
   f.existence = static_cast<float>(std::min(e_new, cap));
@@ -373,12 +398,9 @@ void tracker::resample(filter& f) noexcept {
 }
 
 void tracker::estimate(const filter& f, track& out) const noexcept {
-  double dx = 0, dy = 0, dz = 0, rho = 0, vx = 0, vy = 0, vz = 0;
+  double rho = 0, vx = 0, vy = 0, vz = 0;
   for (std::size_t i = 0; i < static_cast<std::size_t>(n_); ++i) {
     const double w = f.w[i];
-    dx += w * f.ux[i];
-    dy += w * f.uy[i];
-    dz += w * f.uz[i];
     rho += w * f.rho[i];
     vx += w * f.vx[i];
     vy += w * f.vy[i];
@@ -386,7 +408,7 @@ void tracker::estimate(const filter& f, track& out) const noexcept {
   }
   const double distance = rho > 0 ? 1.0 / rho : r_max_;
   out.id = f.id;
-  out.position = located_point::at(distance * normalized(vec3{dx, dy, dz}));
+  out.position = located_point::at(distance * direction(f));
   out.velocity_m_s = {vx, vy, vz};
   out.activity = f.activity;
   out.existence = f.existence;

@@ -206,6 +206,33 @@ TEST(tracker, a_source_that_resumes_at_its_place_after_its_removal_keeps_its_id)
   EXPECT_EQ(r.after, 1);
 }
 
+TEST(tracker, a_source_heard_again_near_its_lost_track_keeps_the_id_and_the_lost_track_goes) {
+  // The source falls silent for 0.7 s (its track is held: not yet removed) and is heard again 25 degrees from
+  // where it was last heard (as after a drift while the map's peak sat elsewhere): too far for the old track to
+  // take the observations, so a new track starts there; on confirmation it takes the lost track's id (within
+  // reidentify_deg, 30 here), and the lost track is removed at once.
+  settings s = roman();
+  s.tracker.reidentify_deg = 30;
+  tracker tr(s);
+  observer obs(21);
+  track_set out;
+  for (int f = 0; f < 40; ++f) tr.process(set_of({obs.see({30, 0, 1.5})}), out);
+  ASSERT_EQ(out.count, 1);
+  ASSERT_EQ(out.items[0].id, 1);
+  for (int f = 0; f < 14; ++f) tr.process(set_of({}), out);
+  ASSERT_EQ(out.count, 1);  // held: removed 0.9 s after the last observation
+  int most_tracks = 0;
+  for (int f = 0; f < 20; ++f) {
+    tr.process(set_of({obs.see({55, 0, 1.5})}), out);
+    most_tracks = std::max(most_tracks, out.count);
+  }
+  EXPECT_EQ(most_tracks, 1);
+  ASSERT_EQ(out.count, 1);
+  EXPECT_EQ(out.items[0].id, 1);
+  EXPECT_LT(error_deg(out.items[0], {55, 0, 1.5}), 3.0);
+  EXPECT_EQ(tr.num_tracks(), 1);
+}
+
 TEST(tracker, a_source_that_resumes_40_degrees_away_gets_a_new_id) {
   const pause_ids r = ids_across_a_pause(roman(), 1.5, 70);
   EXPECT_TRUE(r.removed);
@@ -563,11 +590,11 @@ TEST(tracker_config, defaults_values_and_round_trip) {
   EXPECT_EQ(d.tracker.potential_sources, 4);
   EXPECT_EQ(d.tracker.particles, 500);
   EXPECT_DOUBLE_EQ(d.tracker.reidentify_s, 2.0);
-  EXPECT_DOUBLE_EQ(d.tracker.reidentify_deg, 10.0);
+  EXPECT_DOUBLE_EQ(d.tracker.reidentify_deg, 20.0);
   const settings s = with_tracker_block(
       "tracker{ enabled: off potential_sources: 2 particles: 200 seed: 9 max_sources: 5 suppress_samples: 3\n"
       " direction_sigma_deg: 4 inverse_distance_sigma: 1.5 new_source_prior: 0.2 confirm_frames: 4\n"
-      " remove_after_s: 0.3 reidentify_s: 1.5 reidentify_deg: 20 resample_threshold: 0.6 }");
+      " remove_after_s: 0.3 reidentify_s: 1.5 reidentify_deg: 15 resample_threshold: 0.6 }");
   EXPECT_FALSE(s.tracker.enabled);
   EXPECT_EQ(s.tracker.potential_sources, 2);
   EXPECT_EQ(s.tracker.particles, 200);
@@ -580,7 +607,7 @@ TEST(tracker_config, defaults_values_and_round_trip) {
   EXPECT_EQ(s.tracker.confirm_frames, 4);
   EXPECT_DOUBLE_EQ(s.tracker.remove_after_s, 0.3);
   EXPECT_DOUBLE_EQ(s.tracker.reidentify_s, 1.5);
-  EXPECT_DOUBLE_EQ(s.tracker.reidentify_deg, 20.0);
+  EXPECT_DOUBLE_EQ(s.tracker.reidentify_deg, 15.0);
   EXPECT_DOUBLE_EQ(s.tracker.resample_threshold, 0.6);
   // --print-config output reads back to the same tracker settings.
   const settings back = settings_from_tree(config::parse_text(to_config_text(s), "p.conf"), "p.conf");

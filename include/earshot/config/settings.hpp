@@ -29,7 +29,7 @@ struct tracker_settings {
   int confirm_frames = 3;               ///< tracker.confirm_frames: observed frames before a track is reported
   double remove_after_s = 0.4;          ///< tracker.remove_after_s: existence low this long: the track is removed
   double reidentify_s = 2.0;            ///< tracker.reidentify_s: a removed track's id waits this long (0: off)
-  double reidentify_deg = 10.0;         ///< tracker.reidentify_deg: for a new track within this angle
+  double reidentify_deg = 20.0;         ///< tracker.reidentify_deg: for a new track within this angle
   double resample_threshold = 0.5;      ///< tracker.resample_threshold: resample below this share of particles
 };
 

@@ -44,13 +44,16 @@
 // time the source has been observed, reaching their full values after 1 s of observation. A track built on a
 // few frames, such as the reflections that follow a door slam for 0.2-0.4 s, is removed about 0.5 s after its
 // last observation instead of 0.9 s. At most tracker.max_sources tracks (tentative included) are held.
-// Ids: 1, 2, ... in order of confirmation, reused only by re-identification: a confirmed track that is removed is
-// remembered for tracker.reidentify_s (its id, its direction and distance at removal: what it last reported, one
-// prediction step on); a track confirmed within that time whose estimated direction is within
-// tracker.reidentify_deg of a remembered one takes the id of the closest in angle, and that memory is cleared.
-// So a talker who pauses longer than the removal hold and resumes at the same place keeps the id; a source that
-// starts elsewhere, or later, gets the next new id. A remembered id belongs to a removed track: no two tracks
-// hold an id at once. At most max_tracks tracks are remembered (when full, the oldest is forgotten).
+// Ids: 1, 2, ... in order of confirmation, reused only by re-identification. Every track keeps the direction
+// where its source was last heard (its estimate in the last frame with P_j > 0.5; an unheard track's particles
+// drift, by up to 20-30 degrees over a second). A confirmed track that is removed is remembered for
+// tracker.reidentify_s (its id and that direction; distance kept, not compared: it is loose beyond about 1.5 m).
+// A track being confirmed whose estimated direction is within tracker.reidentify_deg of such a direction takes
+// the closest one's id: of a remembered track (whose memory is cleared), or of a confirmed track that has lost its
+// source (not observed since the new track's first frame, not yet removed), which is then removed: the new track is the same source, heard
+// again. So a talker who pauses and resumes at the same place keeps the id; a source that starts elsewhere, or
+// later, gets the next new id. No two tracks hold an id at once. At most max_tracks tracks are remembered (when
+// full, the oldest is forgotten).
 // Reported position: the particles' weighted mean direction at the distance 1 / (weighted mean of 1/r); velocity:
 // the weighted mean velocity.
 //
@@ -102,6 +105,8 @@ class tracker {
     int observed_frames = 0;
     double observed_s = 0;  // time in frames where this source was observed (P_j > 0.5): its evidence
     double low_s = 0;  // time existence has been below the removal level
+    vec3 heard;        // unit direction of the estimate in the last frame the source was observed (P_j > 0.5)
+    int unheard_frames = 0;  // frames since then
     float existence = 0, activity = 0, observed = 0;
     std::vector<float> px, py, pz, vx, vy, vz, w;
     std::vector<float> ux, uy, uz, rho;                 // unit direction and 1 / distance of each particle
@@ -113,13 +118,15 @@ class tracker {
   struct removed_track {
     std::int64_t id = 0;
     vec3 direction;          // unit vector, array frame
-    double distance_m = 0;   // kept with it, not compared: the distance is loose beyond about 1.5 m
+    double distance_m = 0;   // kept with it, not compared
     std::int64_t frame = 0;  // frame of removal (frame_)
   };
 
   void spawn(filter& f, vec3 at) noexcept;
   void confirm(filter& f) noexcept;         // gives it a remembered track's id, or the next one
   void remember(const filter& f) noexcept;  // as it is removed
+  /// Unit direction of the filter's estimate (the weighted mean of the particles' directions).
+  vec3 direction(const filter& f) const noexcept;
   void predict(filter& f) noexcept;
   void likelihoods(filter& f, const potential_set& obs) noexcept;
   void associate(const potential_set& obs) noexcept;
