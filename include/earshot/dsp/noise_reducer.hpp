@@ -2,7 +2,8 @@
 // Noise reduction in the filter stage (paper section 3.2; issue 6; ref. [6] of the paper, Valin, Michaud and
 // Rouat 2007). Per band bin k of every frame (power P(k) = mean over the channels of |X_c(k)|^2):
 // - stationary noise: lambda_n(k) by minima-controlled recursive averaging (MCRA, Cohen & Berdugo 2001), with a
-//   speech-presence probability p(k) (the smoothed indicator P_smoothed > 5 P_min);
+//   speech-presence probability p(k): the smoothed indicator S > 6 S_min, S the power smoothed across frequency
+//   (a triangle of +-70 Hz, as MCRA's frequency smoothing) and over 70 ms, S_min its minimum over 1.5-3 s;
 // - reverberation: lambda_r(k) = gamma * max(P'(k) - lambda_n'(k), 0), what the previous frame held above the
 //   stationary noise, decayed over one hop: a diffuse field decays by 60 dB per RT60, so per hop h the power
 //   falls by gamma = 10^(-6 h / RT60) (filter.reverb_rt60_s; 0.5 s: gamma = 0.25 at a 50 ms hop);
@@ -12,10 +13,10 @@
 //   Taking most of xi from the previous frame keeps a noise-only bin's weight independent of this frame's
 //   periodogram (measured: with the plain maximum-likelihood xi the weight and the subtraction's residual are
 //   correlated and the fan wins again). xi_min = 0.003 (-25 dB) keeps every bin a small vote: soft, not a gate.
-// w goes to spectra::weight, and 1 - (1 - p) min(1, lambda_n / P) to spectra::presence (a bin counts as noise
-// only as far as MCRA finds no speech and its power is not above the noise estimate); the beamformer multiplies
-// each pair's (PHAT-normalised) cross-spectrum by w and learns the stationary noise's cross-spectrum per pair where p
-// is low (beam/srp.hpp). In: num_channels x num_bins spectra of one frame (one frame per hop). process() is noexcept,
+// w goes to spectra::weight, and a hard noise-only decision to spectra::presence (0: p < 0.1 and the frequency-
+// smoothed power below 2 lambda_n; 1 otherwise: noise_reducer.cpp says why hard); the beamformer multiplies
+// each pair's (PHAT-normalised) cross-spectrum by w and learns the stationary noise's cross-spectrum per pair where
+// spectra::presence is 0 (beam/srp.hpp). In: num_channels x num_bins spectra of one frame (one frame per hop). process() is noexcept,
 // allocation-free and real-time safe.
 #pragma once
 
@@ -38,11 +39,12 @@ class noise_reducer {
   float reverb_decay() const noexcept { return reverb_decay_; }
 
  private:
-  int first_, last_, window_frames_;
+  int first_, last_, window_frames_, half_width_ = 0;
   double hop_s_ = 0.05;
   float reverb_decay_ = 0.0f;
   int frames_ = 0, since_reset_ = 0;
   std::vector<float> smoothed_, minimum_, running_min_, presence_, noise_, reverb_, excess_, clean_;
+  std::vector<float> power_, smoothed_f_;  // this frame: mean power over the channels, and smoothed in frequency
 };
 
 }  // namespace earshot
