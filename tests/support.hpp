@@ -95,6 +95,7 @@ inline int run_command(const std::string& cmd, std::string* out = nullptr) {
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 
 namespace earshot::test {
@@ -113,6 +114,26 @@ inline void write_file(const std::string& path, const std::string& text) {
 }
 
 inline std::string earshot_cmd() { return std::string(EARSHOT_BINARY); }
+
+inline std::string read_text(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), {});
+}
+
+/// A copy of configs/NAME in dir with filter.noise_reduction set (on is the default); returns its path.
+inline std::string config_with_noise_reduction(const std::string& dir, const std::string& name, bool on) {
+  std::string text = read_text(source_path("configs/" + name));
+  const auto at = text.find("noise_reduction:");
+  if (at != std::string::npos) {
+    const auto end = text.find('\n', at);
+    text.replace(at, end - at, std::string("noise_reduction: ") + (on ? "on" : "off"));
+  } else {
+    text += std::string("\nfilter{\n  noise_reduction: ") + (on ? "on" : "off") + "\n}\n";
+  }
+  const std::string path = dir + "/" + name + (on ? ".nr" : ".plain");
+  write_file(path, text);
+  return path;
+}
 
 /// simulate + run + eval --json through the real program; returns the eval report.
 inline nlohmann::json simulate_run_eval(const std::string& dir, const std::string& config_path,

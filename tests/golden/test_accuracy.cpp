@@ -1,6 +1,9 @@
 // SPDX-License-Identifier: MIT
 // End to end through the real program (simulate -> run -> eval) on seeded free-field scenes: the accuracy
-// targets of issue 2. Numbers are recorded in docs/ACCURACY.md.
+// targets of issue 2. Numbers are recorded in docs/ACCURACY.md. The white-noise scenes measure the paper's
+// beamformer alone (filter.noise_reduction off): a source that plays white noise without a pause is what noise
+// reduction (on by default) learns as stationary noise and removes after a second or two (docs/config.md
+// "filter"). The speech-like scene and silence run on the defaults.
 #include <gtest/gtest.h>
 
 #include "support.hpp"
@@ -21,7 +24,7 @@ void print(const char* what, const nlohmann::json& r) {
 TEST(accuracy, roman_white_noise_50_directions) {
   const auto dir = test::temp_dir("white50");
   const auto pos = test::random_directions(50, -40, 60, 1, 4, 2024);
-  const auto r = test::simulate_run_eval(dir, test::source_path("configs/roman.conf"),
+  const auto r = test::simulate_run_eval(dir, test::config_with_noise_reduction(dir, "roman.conf", false),
                                          test::hopping_scene("white", pos, 0.6, 30, 11));
   print("white", r);
   EXPECT_GE(r["peak"]["count"].get<int>(), 400);
@@ -45,7 +48,7 @@ TEST(accuracy, roman_speech_50_directions) {
 TEST(accuracy, roman_near_sources_find_their_sphere) {
   const auto dir = test::temp_dir("near");
   const auto pos = test::random_directions(40, -40, 60, 0.35, 0.95, 5);
-  const auto r = test::simulate_run_eval(dir, test::source_path("configs/roman.conf"),
+  const auto r = test::simulate_run_eval(dir, test::config_with_noise_reduction(dir, "roman.conf", false),
                                          test::hopping_scene("white", pos, 0.6, 30, 13));
   print("near", r);
   EXPECT_GE(r["peak"]["right_sphere"].get<double>(), 0.8);
@@ -55,7 +58,7 @@ TEST(accuracy, roman_near_sources_find_their_sphere) {
 TEST(accuracy, planar_circle_scored_by_azimuth) {
   const auto dir = test::temp_dir("circle");
   const auto pos = test::random_directions(30, -40, 60, 1, 4, 8);
-  const auto r = test::simulate_run_eval(dir, test::source_path("configs/circle6.conf"),
+  const auto r = test::simulate_run_eval(dir, test::config_with_noise_reduction(dir, "circle6.conf", false),
                                          test::hopping_scene("white", pos, 0.6, 30, 14), "--azimuth-only");
   print("circle6 (azimuth)", r);
   EXPECT_LE(r["peak"]["median_deg"].get<double>(), 3.0);
@@ -65,7 +68,7 @@ TEST(accuracy, planar_circle_scored_by_azimuth) {
 TEST(accuracy, tetrahedron_4_mics) {
   const auto dir = test::temp_dir("tetra");
   const auto pos = test::random_directions(30, -40, 60, 1, 4, 9);
-  const auto r = test::simulate_run_eval(dir, test::source_path("configs/tetra4.conf"),
+  const auto r = test::simulate_run_eval(dir, test::config_with_noise_reduction(dir, "tetra4.conf", false),
                                          test::hopping_scene("white", pos, 0.6, 30, 15));
   print("tetra4", r);
   EXPECT_LE(r["peak"]["median_deg"].get<double>(), 4.0);

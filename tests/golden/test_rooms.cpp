@@ -13,28 +13,6 @@
 namespace earshot::test {
 namespace {
 
-std::string read_text(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-/// A config from configs/ with filter.noise_reduction set.
-std::string config_with(const std::string& dir, const std::string& name, bool noise_reduction) {
-  std::string text = read_text(source_path("configs/" + name));
-  const auto at = text.find("noise_reduction:");
-  if (at != std::string::npos) {
-    const auto end = text.find('\n', at);
-    text.replace(at, end - at, std::string("noise_reduction: ") + (noise_reduction ? "on" : "off"));
-  } else {
-    text += std::string("\nfilter{\n  noise_reduction: ") + (noise_reduction ? "on" : "off") + "\n}\n";
-  }
-  const std::string path = dir + "/" + name + (noise_reduction ? ".nr" : ".plain");
-  write_file(path, text);
-  return path;
-}
-
 /// Fraction of frames marked active in a run's output.
 double active_fraction(const std::string& jsonl) {
   std::ifstream f(jsonl);
@@ -64,7 +42,7 @@ void talker_at_1_2_3_m(const std::string& dir, bool noise_reduction, double shar
     const auto at = scene.find("distance: 2 }");
     ASSERT_NE(at, std::string::npos);
     scene.replace(at, 13, std::string("distance: ") + distance + " }");
-    const auto r = simulate_run_eval(dir, config_with(dir, "roman.conf", noise_reduction), scene);
+    const auto r = simulate_run_eval(dir, config_with_noise_reduction(dir, "roman.conf", noise_reduction), scene);
     const auto& e = r["estimate"];
     std::printf("rt05 snr20 talker %s m roman6, noise reduction %s: estimate median %.2f deg, within 10 deg %.3f\n",
                 distance, noise_reduction ? "on" : "off", e["median_deg"].get<double>(),
@@ -83,7 +61,7 @@ TEST(Rooms, FanAloneIsNotASourceWithNoiseReduction) {
   const std::string dir = temp_dir("rooms-fan");
   const std::string e = earshot_cmd();
   write_file(dir + "/fan.scene", read_text(source_path("scenes/suite/rt05_fan_only.scene")));
-  const std::string plain = config_with(dir, "roman.conf", false), nr = config_with(dir, "roman.conf", true);
+  const std::string plain = config_with_noise_reduction(dir, "roman.conf", false), nr = config_with_noise_reduction(dir, "roman.conf", true);
   ASSERT_EQ(run_command(e + " simulate --config " + plain + " --scene " + dir + "/fan.scene --output " + dir +
                         "/fan.wav --truth " + dir + "/t.json 2>&1"),
             0);
@@ -102,16 +80,15 @@ TEST(Rooms, FanAloneIsNotASourceWithNoiseReduction) {
 }
 
 TEST(Rooms, TalkerRt05Snr20Roman6WithNoiseReduction) {
-  // Target 1 with filter.noise_reduction on (SNR weight, reverberation estimate, noise cross-spectrum
-  // subtraction). Measured 1 / 2 / 3 m: median 0.63 / 0.93 / 3.34 deg, within 10 deg 0.980 / 0.947 / 0.973.
-  // The median meets the target (<= 2 deg) at 1 and 2 m; the share within 10 deg just misses 0.95 at 2 m (after
-  // long pauses the two-step average holds the cleaned noise frames): guarded at 0.9 (docs/ACCURACY.md "Rooms").
-  talker_at_1_2_3_m(temp_dir("rooms-talker-nr"), true, 0.9);
+  // Target 1 with filter.noise_reduction on (the default: SNR weight, reverberation estimate, noise cross-spectrum
+  // subtraction). Measured 1 / 2 / 3 m: median 0.64 / 0.91 / 3.32 deg, within 10 deg 0.994 / 0.955 / 0.987. The
+  // median meets the target (<= 2 deg) at 1 and 2 m; 3 m is guarded at 4 deg (talker_at_1_2_3_m).
+  talker_at_1_2_3_m(temp_dir("rooms-talker-nr"), true, 0.95);
 }
 
 /// The talker's share of its scored frames with the estimate within 10 deg, with a fan `scene` at some level.
 double talker_wins(const std::string& dir, bool noise_reduction, const std::string& scene) {
-  const auto r = suite_eval(dir, config_with(dir, "roman.conf", noise_reduction), scene);
+  const auto r = suite_eval(dir, config_with_noise_reduction(dir, "roman.conf", noise_reduction), scene);
   const double w = r["estimate"]["within_10_deg"].get<double>();
   std::printf("%s, noise reduction %s: estimate within 10 deg of the talker %.3f, median %.1f deg, detection %.3f\n",
               scene.c_str(), noise_reduction ? "on" : "off", w, r["estimate"]["median_deg"].get<double>(),
@@ -121,11 +98,11 @@ double talker_wins(const std::string& dir, bool noise_reduction, const std::stri
 
 TEST(Rooms, TalkerWinsOverAFanWithNoiseReduction) {
   // Target 2: a fan 6 dB (rt05_fan6_talker: 7 dB at the mics) and 2 dB below the talker. Without noise reduction
-  // plain PHAT loses every frame to the fan; with it the fan's cross-spectrum is removed. Met at 6 dB (>= 0.8,
-  // measured 0.845); at 2 dB not yet (measured 0.587): guarded at 0.5.
+  // plain PHAT loses every frame to the fan; with it the fan's cross-spectrum is removed. Measured 0.951 (6 dB)
+  // and 0.811 (2 dB); the target is 0.8 for both.
   const std::string dir = temp_dir("rooms-fan-talker");
   EXPECT_GE(talker_wins(dir, true, "rt05_fan6_talker.scene"), 0.8);
-  EXPECT_GE(talker_wins(dir, true, "rt05_fan2_talker.scene"), 0.5);
+  EXPECT_GE(talker_wins(dir, true, "rt05_fan2_talker.scene"), 0.8);
   EXPECT_LE(talker_wins(dir, false, "rt05_fan6_talker.scene"), 0.1);  // measured 0.012: the fan wins
 }
 

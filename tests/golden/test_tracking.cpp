@@ -140,7 +140,10 @@ TEST(tracking, two_speech_sources_43_degrees_apart_far_and_high) {
 
 TEST(tracking, crossing_arcs_at_30_degrees_per_second) {
   const auto dir = test::temp_dir("track-cross");
-  const auto r = test::simulate_run_eval(dir, roman_conf(), crossing_arcs("pink", 21));
+  // Pink noise without a pause: noise reduction (on by default) would learn it as stationary noise, so the
+  // crossing is tracked with the plain beamformer (the talkers above run on the defaults).
+  const auto r = test::simulate_run_eval(dir, test::config_with_noise_reduction(dir, "roman.conf", false),
+                                         crossing_arcs("pink", 21));
   print("crossing arcs", r);
   ASSERT_EQ(r["tracks"]["sources"].size(), 2u);
   // Two crossings: at most one id switch per crossing.

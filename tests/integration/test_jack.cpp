@@ -167,10 +167,7 @@ class jack_server {
   bool ready_ = false, killed_ = false;
 };
 
-std::string read_text(const std::string& path) {
-  std::ifstream f(path);
-  return std::string(std::istreambuf_iterator<char>(f), {});
-}
+using test::read_text;
 
 // Every whole line of a JSON Lines file, parsed; `partial` is set when the file does not end with a newline.
 std::vector<nlohmann::json> json_lines(const std::string& path, bool* partial = nullptr) {
@@ -308,12 +305,15 @@ std::vector<std::vector<float>> read_wav(const std::string& path) {
 // The live run sees the same audio as a file run and must find the same peak grid point. The player starts the
 // file on earshot's hop grid (earshot reports the JACK frame time of its capture position 0), so live frame
 // k + j holds exactly the samples of file frame j; the test also measures the offset k from the peaks alone.
+// Noise reduction is off here: it carries state from frame to frame (noise estimates), and the live run sees k
+// frames of silence before the file's first, so its frames could not equal the file run's exactly.
 TEST(jack, live_frames_agree_with_the_file_run) {
   const jack_server srv;
   ASSERT_TRUE(srv.ready()) << srv.log();
   const std::string dir = test::temp_dir("jack-agree");
   const std::string wav = scene_audio();
-  child earshot(earshot_jack(srv, dir));
+  const std::string plain = test::config_with_noise_reduction(dir, "roman.conf", false);
+  child earshot(earshot_jack(srv, dir, "--config " + plain));
   const nlohmann::json first = wait_for_output(dir + "/live.jsonl", 0, 30.0, earshot);
   ASSERT_FALSE(first.is_null()) << read_text(dir + "/err.txt");
   EXPECT_EQ(first["server_sample_rate"], 48000);
@@ -333,7 +333,7 @@ TEST(jack, live_frames_agree_with_the_file_run) {
               static_cast<long long>(final_stats["xruns"].get<std::int64_t>()),
               static_cast<long long>(final_stats["dropped_samples"].get<std::int64_t>()));
 
-  ASSERT_EQ(test::run_command(test::earshot_cmd() + " run --config " + roman + " --input " + wav + " --output " + dir +
+  ASSERT_EQ(test::run_command(test::earshot_cmd() + " run --config " + plain + " --input " + wav + " --output " + dir +
                               "/file.jsonl --no-progress"),
             0);
   std::vector<nlohmann::json> file;

@@ -84,6 +84,7 @@ TEST(property, one_gain_on_all_channels_leaves_the_phat_map_unchanged) {
   // invisible: a check that the test could fail.
   settings none = s;
   none.weighting = weighting_kind::none;
+  none.noise_reduction = false;  // one frame has no noise history: with noise reduction its map is near 0
   audio_frame f = test::point_source_frame(none, from_spherical_deg(120, -15, 2.5), 9, 25);
   pipeline pa(none), pb(none);
   frame_result ra, rb;

@@ -90,7 +90,8 @@ energy_map beam(const settings& s, const audio_frame& f, const sphere_grid& g, c
 }  // namespace
 
 TEST(srp, peak_is_the_source_grid_point_on_every_sphere) {
-  const settings s = test::config("roman.conf");
+  settings s = test::config("roman.conf");
+  s.noise_reduction = false;  // the beamformer alone: its spectra here carry no noise reducer's weights
   const sphere_grid g(s.radii_m, s.recursion_depth);
   const tdoa_table t(g, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
   int hits = 0, trials = 0;

@@ -398,7 +398,7 @@ TEST(config, paper_only_conf_runs_on_defaults) {
   EXPECT_EQ(p.speed_of_sound_m_s, d.speed_of_sound_m_s);
   EXPECT_EQ(p.band_low_hz, 100.0);
   EXPECT_EQ(p.band_high_hz, 8000.0);
-  EXPECT_FALSE(p.noise_reduction);
+  EXPECT_TRUE(p.noise_reduction);
   EXPECT_EQ(p.domain, earshot::beam_domain::frequency);
   EXPECT_EQ(p.weighting, earshot::weighting_kind::phat);
   EXPECT_EQ(p.interpolation, 4);
@@ -846,7 +846,7 @@ TEST(config, to_config_text_round_trips_roman) {
                            "recursion_depth: 4",
                            "2562 points per sphere",
                            "speed_of_sound: 343",
-                           "noise_reduction: off",
+                           "noise_reduction: on",
                            "weighting: phat ",
                            "phat_beta: 0.8",
                            "n: 20",

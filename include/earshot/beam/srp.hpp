@@ -7,7 +7,7 @@
 // where g are the filter stage's band gains and w its SNR weights (1 without noise reduction). N_ij is the
 // stationary noise's cross-spectrum (filter.noise_subtraction, with noise reduction; else 0): a recursive average
 // of X_i X_j* with a 2 s time constant (a plain mean over at least the first 0.5 s), each frame counted by
-// 1 - p(k), p the noise reducer's presence probability; only its significant part is removed (shrunk by
+// 1 - p(k), p the noise reducer's presence decision (0 or 1); only its significant part is removed (shrunk by
 // max(0, 1 - 1 / (M coh^2)), M the average's effective frame count, coh its coherence), so that the random
 // cross-spectrum an average of sensor noise keeps is not removed from every frame.
 // A coherent directional noise (a fan) puts the same X_i X_j* into every frame; removing its expectation before
