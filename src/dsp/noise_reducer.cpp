@@ -15,8 +15,8 @@ constexpr double presence_s = 0.12;        // smoothing of the speech-presence i
 constexpr double noise_s = 0.6;            // noise averaging when no speech is present
 constexpr double minimum_window_s = 1.5;   // the minimum is searched over 1.5-3 s (two sub-windows)
 constexpr float presence_ratio = 6.0f;     // S / S_min above this: speech present (MCRA's delta)
-constexpr float noise_only_presence = 0.1f;  // a bin is taken for noise (cross-spectrum learning) below this
-constexpr float noise_only_ratio = 2.0f;     // presence and with its smoothed power below this times lambda_n
+constexpr float noise_only_presence = 0.1f;  // a bin is noise (for cross-spectrum learning) with presence below
+constexpr float noise_only_ratio = 2.0f;     // this and its smoothed power below this times lambda_n
 constexpr float xi_min = 0.003f;           // -25 dB: the smallest a-priori SNR; every bin keeps a small vote
 constexpr float decision_directed = 0.7f;  // share of the previous frame in the a-priori SNR
 

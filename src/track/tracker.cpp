@@ -39,6 +39,7 @@ constexpr float activity_stay = 0.9f;  // P(A^t | A^{t-1}) = P(not A^t | not A^{
 constexpr double new_track_threshold = 0.5;
 constexpr float tentative_drop = 0.25f;
 constexpr float remove_level = 0.5f;
+constexpr int max_unheard_frames = 1 << 30;  // the count saturates (years of frames)
 
 }  // namespace
 
@@ -169,9 +170,7 @@ void tracker::remember(const filter& f) noexcept {
     }
     if (m.frame < slot->frame) slot = &m;
   }
-  track last;
-  estimate(f, last);
-  *slot = {f.id, f.heard, last.position.distance_m, frame_};
+  *slot = {f.id, f.heard, frame_};
 }
 
 vec3 tracker::direction(const filter& f) const noexcept {
@@ -351,7 +350,7 @@ void tracker::update_weights(filter& f, int slot) noexcept {
     f.observed_s += dt_;
     f.heard = direction(f);
     f.unheard_frames = 0;
-  } else {
+  } else if (f.unheard_frames < max_unheard_frames) {
     ++f.unheard_frames;
   }
   const double max_odds = max_existence / (1.0 - max_existence) * std::min(1.0, f.observed_s / mature_s);

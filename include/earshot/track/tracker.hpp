@@ -47,13 +47,13 @@
 // Ids: 1, 2, ... in order of confirmation, reused only by re-identification. Every track keeps the direction
 // where its source was last heard (its estimate in the last frame with P_j > 0.5; an unheard track's particles
 // drift, by up to 20-30 degrees over a second). A confirmed track that is removed is remembered for
-// tracker.reidentify_s (its id and that direction; distance kept, not compared: it is loose beyond about 1.5 m).
-// A track being confirmed whose estimated direction is within tracker.reidentify_deg of such a direction takes
-// the closest one's id: of a remembered track (whose memory is cleared), or of a confirmed track that has lost its
-// source (not observed since the new track's first frame, not yet removed), which is then removed: the new track is the same source, heard
-// again. So a talker who pauses and resumes at the same place keeps the id; a source that starts elsewhere, or
-// later, gets the next new id. No two tracks hold an id at once. At most max_tracks tracks are remembered (when
-// full, the oldest is forgotten).
+// tracker.reidentify_s (its id and that direction; not its distance, which is loose beyond about 1.5 m). A track
+// being confirmed whose estimated direction is within tracker.reidentify_deg of such a direction takes the
+// closest one's id: of a remembered track (whose memory is cleared), or of a confirmed track that has lost its
+// source (not observed since the new track's first frame, not yet removed), which is then removed: the new track
+// is the same source, heard again. So a talker who pauses and resumes at the same place keeps the id; a source
+// that starts elsewhere, or later, gets the next new id. No two tracks hold an id at once. At most max_tracks
+// tracks are remembered (when full, the oldest is forgotten).
 // Reported position: the particles' weighted mean direction at the distance 1 / (weighted mean of 1/r); velocity:
 // the weighted mean velocity.
 //
@@ -117,13 +117,12 @@ class tracker {
   /// A removed confirmed track, remembered for re-identification (id 0: a free entry).
   struct removed_track {
     std::int64_t id = 0;
-    vec3 direction;          // unit vector, array frame
-    double distance_m = 0;   // kept with it, not compared
+    vec3 direction;          // unit vector, array frame: where its source was last heard
     std::int64_t frame = 0;  // frame of removal (frame_)
   };
 
   void spawn(filter& f, vec3 at) noexcept;
-  void confirm(filter& f) noexcept;         // gives it a remembered track's id, or the next one
+  void confirm(filter& f) noexcept;         // gives it a removed or lost track's id (re-identification), or a new one
   void remember(const filter& f) noexcept;  // as it is removed
   /// Unit direction of the filter's estimate (the weighted mean of the particles' directions).
   vec3 direction(const filter& f) const noexcept;
