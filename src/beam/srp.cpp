@@ -131,6 +131,7 @@ srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
     psf_weight_.assign(static_cast<std::size_t>(band_.count()), 0.0f);
     psf_reach_ = 2 * max_lag_ * up_ + 2;
     psf_.assign(static_cast<std::size_t>(2 * psf_reach_ + 1), 0.0f);
+    psf_fft_ = std::make_unique<inverse_real_fft>(static_cast<std::size_t>(up_) * frame_samples_, 1);
   }
   kernel_.resize(static_cast<std::size_t>(up_) * 2 * half_taps_);
   for (int phase = 0; phase < up_; ++phase) {
@@ -363,19 +364,21 @@ void srp_frequency::mic_delays(vec3 point, double* d) const noexcept {
 
 void srp_frequency::point_spread() noexcept {
   // P(x) = sum_k a_k cos(2 pi k x / n) / sum_k a_k: the correlation a single coherent source leaves in a pair
-  // whose bins carry the frame's weights, centred on its delay.
+  // whose bins carry the frame's weights, centred on its delay. On the upsampled lags x = j / up it is one real
+  // inverse transform of size up n (FFTW's c2r doubles the bins k > 0: they enter halved), read at j <= reach.
   double total = 0;
   for (float a : psf_weight_) total += a;
-  const double inv = total > 0 ? 1.0 / total : 0.0;
+  const auto inv = static_cast<float>(total > 0 ? 1.0 / total : 0.0);
+  cfloat* in = psf_fft_->input();
+  std::memset(static_cast<void*>(in), 0, sizeof(cfloat) * psf_fft_->num_bins());
+  for (int k = band_.first; k <= band_.last; ++k) {
+    const float a = psf_weight_[static_cast<std::size_t>(k - band_.first)];
+    in[k] = cfloat(k == 0 ? a : 0.5f * a, 0.0f);
+  }
+  psf_fft_->execute();
+  const float* out = psf_fft_->output();
   for (int j = 0; j <= psf_reach_; ++j) {
-    const double phi = 2.0 * std::numbers::pi * j / up_ / frame_samples_;
-    const std::complex<double> step(std::cos(phi), std::sin(phi));
-    std::complex<double> z = std::polar(1.0, phi * band_.first), acc = 0;
-    for (float a : psf_weight_) {
-      acc += static_cast<double>(a) * z;
-      z *= step;
-    }
-    const auto v = static_cast<float>(acc.real() * inv);
+    const float v = out[j] * inv;
     psf_[static_cast<std::size_t>(psf_reach_ + j)] = v;
     psf_[static_cast<std::size_t>(psf_reach_ - j)] = v;
   }

@@ -121,6 +121,7 @@ class srp_frequency final : public srp_beamformer {
   std::vector<float> psf_;            // its correlation at lags j / up_, j in [-psf_reach_, psf_reach_], peak 1
   int psf_reach_ = 0;
   bool psf_ready_ = false;
+  std::unique_ptr<inverse_real_fft> psf_fft_;  // size up_ x frame_samples_, for psf_ (with noise reduction)
   void point_spread() noexcept;       // psf_ from psf_weight_
   inverse_real_fft ifft_;
   int max_lag_;                       // lags [-max_lag_, max_lag_] are kept
