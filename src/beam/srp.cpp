@@ -252,18 +252,17 @@ void srp_frequency::cross_spectra_cleaned(const spectra& in) noexcept {
         // a random cross-spectrum of squared coherence ~1/M, which removed from every frame would leave the
         // same random pattern in all of them. Shrunk by max(0, 1 - 1 / (M coh^2)), M = 2 x the average's weight
         // (the effective frame count of an exponential average): ~1 for a fan, ~0 for sensor noise.
+        // coh^2 M > 1 as |N|^2 M > own, so that one division serves (|N|^2 = norm(learnt)).
         const float own = npi[b] * npj[b];
-        const float coh2 = own > 0.0f ? std::norm(learnt) / own : 0.0f;
-        const float frames = 2.0f * mass_[b];
-        const float keep = coh2 * frames > 1.0f ? 1.0f - 1.0f / (coh2 * frames) : 0.0f;
-        const cfloat n = learnt * keep;
-        c -= n;
-        const float noise = std::sqrt(std::norm(n));
-        norm = std::max(prod, noise);
+        const float learnt2 = std::norm(learnt), weight = 2.0f * mass_[b] * learnt2;
+        const float keep = own > 0.0f && weight > own ? 1.0f - own / weight : 0.0f;
+        c -= learnt * keep;
+        const float learnt_abs = std::sqrt(learnt2);
+        norm = std::max(prod, keep * learnt_abs);
         // What is left of a removed coherent noise fluctuates with one sign in every pair (a single power
         // |F(k)|^2 drives them all), with a magnitude of about its expectation |N|: kept per bin for sigma. The
         // noise is taken as fully coherent (one source: X_i X_j* = H_i H_j* |F|^2 in every frame).
-        residual_[b] += wt[k] * amp * std::min(1.0f, std::sqrt(std::norm(learnt)) / norm);
+        residual_[b] += wt[k] * amp * std::min(1.0f, learnt_abs / norm);
       }
       if (!(amp > 0.0f)) continue;
       const cfloat yv = c * (wt[k] * amp / norm);
