@@ -6,7 +6,6 @@
 
 #include <cstdio>
 #include <fstream>
-#include <sstream>
 
 #include "support.hpp"
 
@@ -61,7 +60,8 @@ TEST(Rooms, FanAloneIsNotASourceWithNoiseReduction) {
   const std::string dir = temp_dir("rooms-fan");
   const std::string e = earshot_cmd();
   write_file(dir + "/fan.scene", read_text(source_path("scenes/suite/rt05_fan_only.scene")));
-  const std::string plain = config_with_noise_reduction(dir, "roman.conf", false), nr = config_with_noise_reduction(dir, "roman.conf", true);
+  const std::string plain = config_with_noise_reduction(dir, "roman.conf", false);
+  const std::string nr = config_with_noise_reduction(dir, "roman.conf", true);
   ASSERT_EQ(run_command(e + " simulate --config " + plain + " --scene " + dir + "/fan.scene --output " + dir +
                         "/fan.wav --truth " + dir + "/t.json 2>&1"),
             0);
