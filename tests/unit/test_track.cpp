@@ -178,6 +178,9 @@ namespace {
 struct pause_ids {
   std::int64_t before = 0, after = 0;  // 0: not one track
   bool removed = false;                // no track was held at the end of the pause
+  int most_reported = 0;               // most tracks reported in a frame after the pause
+  int held_after = 0;                  // tracks held at the end (tentative included)
+  double error_after_deg = 180;        // the last reported track's error from the resumed source
 };
 
 /// A source at azimuth 30 observed for 2 s, then nothing for pause_s, then a source at resume_azimuth for 1 s.
@@ -192,8 +195,15 @@ pause_ids ids_across_a_pause(const settings& s, double pause_s, double resume_az
   if (out.count == 1) r.before = out.items[0].id;
   for (int f = 0; f < frames(pause_s); ++f) tr.process(set_of({}), out);
   r.removed = out.count == 0 && tr.num_tracks() == 0;
-  for (int f = 0; f < frames(1.0); ++f) tr.process(set_of({obs.see({resume_azimuth, 0, 1.5})}), out);
-  if (out.count == 1) r.after = out.items[0].id;
+  for (int f = 0; f < frames(1.0); ++f) {
+    tr.process(set_of({obs.see({resume_azimuth, 0, 1.5})}), out);
+    r.most_reported = std::max(r.most_reported, out.count);
+  }
+  if (out.count == 1) {
+    r.after = out.items[0].id;
+    r.error_after_deg = error_deg(out.items[0], {resume_azimuth, 0, 1.5});
+  }
+  r.held_after = tr.num_tracks();
   return r;
 }
 
@@ -213,24 +223,13 @@ TEST(tracker, a_source_heard_again_near_its_lost_track_keeps_the_id_and_the_lost
   // reidentify_deg, 30 here), and the lost track is removed at once.
   settings s = roman();
   s.tracker.reidentify_deg = 30;
-  tracker tr(s);
-  observer obs(21);
-  track_set out;
-  for (int f = 0; f < 40; ++f) tr.process(set_of({obs.see({30, 0, 1.5})}), out);
-  ASSERT_EQ(out.count, 1);
-  ASSERT_EQ(out.items[0].id, 1);
-  for (int f = 0; f < 14; ++f) tr.process(set_of({}), out);
-  ASSERT_EQ(out.count, 1);  // held: removed 0.9 s after the last observation
-  int most_tracks = 0;
-  for (int f = 0; f < 20; ++f) {
-    tr.process(set_of({obs.see({55, 0, 1.5})}), out);
-    most_tracks = std::max(most_tracks, out.count);
-  }
-  EXPECT_EQ(most_tracks, 1);
-  ASSERT_EQ(out.count, 1);
-  EXPECT_EQ(out.items[0].id, 1);
-  EXPECT_LT(error_deg(out.items[0], {55, 0, 1.5}), 3.0);
-  EXPECT_EQ(tr.num_tracks(), 1);
+  const pause_ids r = ids_across_a_pause(s, 0.7, 55);
+  EXPECT_FALSE(r.removed);  // held: removed 0.9 s after the last observation
+  EXPECT_EQ(r.before, 1);
+  EXPECT_EQ(r.most_reported, 1);
+  EXPECT_EQ(r.after, 1);
+  EXPECT_LT(r.error_after_deg, 3.0);
+  EXPECT_EQ(r.held_after, 1);
 }
 
 TEST(tracker, a_source_that_resumes_40_degrees_away_gets_a_new_id) {
