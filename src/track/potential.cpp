@@ -61,7 +61,18 @@ void potential_finder::process(srp_beamformer& beam, const energy_map& map, cons
         if (masked_[grid_.direction_of(p)] != 0) scratch_.values[p] = -1e30f;
     }
     const peak_result pk = find_peak(scratch_);
-    const refined_peak rp = refiner_.refine(beam, pk.index);
+    refined_peak rp = refiner_.refine(beam, pk.index);
+    if (!suppressing) {
+      // The refinement climbs the unmasked map: a grid maximum just outside a mask can climb back towards an
+      // earlier source. Then the grid point itself is the maximum found.
+      const vec3 d = normalized(rp.position);
+      for (int i = 0; i < out.count; ++i)
+        if (dot(d, normalized(out.items[static_cast<std::size_t>(i)].position)) >= mask_cos) {
+          rp.position = grid_.points()[pk.index];
+          rp.energy = pk.energy;
+          break;
+        }
+    }
     add(rp.position, rp.energy);
     if (out.items[static_cast<std::size_t>(q)].probability < stop_probability) break;
     found = rp.position;
