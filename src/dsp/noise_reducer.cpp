@@ -43,7 +43,8 @@ noise_reducer::noise_reducer(const settings& s, int first_bin, int last_bin)
   half_width_ = static_cast<int>(std::lround(smoothing_hz / bin_hz));
   hop_s_ = s.hop_ms / 1000.0;
   // A diffuse field decays by 60 dB per RT60: by 10^(-6 hop / RT60) in power over one hop.
-  reverb_decay_ = s.reverb_rt60_s > 0.0 ? static_cast<float>(std::pow(10.0, -6.0 * hop_s_ / s.reverb_rt60_s)) : 0.0f;
+  reverb_on_ = s.reverb_rt60_s > 0.0;
+  reverb_decay_ = reverb_on_ ? static_cast<float>(std::pow(10.0, -6.0 * hop_s_ / s.reverb_rt60_s)) : 0.0f;
 }
 
 void noise_reducer::process(spectra& inout) noexcept {
@@ -97,8 +98,12 @@ void noise_reducer::process(spectra& inout) noexcept {
       const float a = a_d + (1.0f - a_d) * presence_[i];
       noise_[i] = a * noise_[i] + (1.0f - a) * p;
     }
-    // The reverberant tail: what the previous frame held above the stationary noise, one hop later.
-    reverb_[i] = reverb_decay_ * excess_[i];
+    // The reverberant tail and the precedence of the direct sound: what the frames before held above the
+    // stationary noise, decaying by the room's gamma per hop and normalised so that a sound held steady counts as
+    // all tail. A room's reverberation holds most of a sustained sound's power beyond about 1 m (critical distance
+    // about 0.8 m in a 90 m^3 office at RT60 0.5 s), and the frames overlap: only what a bin gains over its own
+    // recent past is taken as direct sound (docs/architecture.md, chain step 2, says what this was measured on).
+    if (reverb_on_) reverb_[i] = reverb_decay_ * reverb_[i] + (1.0f - reverb_decay_) * excess_[i];
     // Decision-directed a-priori SNR (Ephraim & Malah): the previous frame's clean-power estimate and this
     // frame's excess over the noise. Taking most of it from the previous frame keeps the weight of a noise-only
     // bin independent of this frame's periodogram, whose excess over its mean is what the noise subtraction

@@ -176,9 +176,10 @@ TEST(NoiseReducer, StationaryNoiseGetsALowWeightAStrongOnsetAHighOne) {
   EXPECT_GT(noise_weight / counted, 0.0);    // ... but never a gate: every bin keeps a vote
   EXPECT_LT(noise_presence / counted, 0.3);  // and it is learnt as noise
   EXPECT_GT(onset_weight, 0.95f);
-  // Four frames later the tone is still there, but the reverberation estimate counts most of it as the tail of
-  // the frames before (a steady sound after its onset weighs less; measured 0.54): still far above the noise.
-  EXPECT_GT(sp.weight[100], 0.3f);
+  // Four frames later the tone is still there, but held steady it counts as the tail of the frames before
+  // (precedence: only what a bin gains over its recent past is direct sound), so it weighs far less than at its
+  // onset; it is still not noise.
+  EXPECT_LT(sp.weight[100], 0.5f * onset_weight);
   EXPECT_GT(sp.presence[100], 0.9f);
   EXPECT_NEAR(nr.noise_power(50), 2.0f, 0.6f);  // E|X|^2 of the unit complex Gaussian per component
   EXPECT_EQ(sp.weight[5], 1.0f);                // outside the band: untouched
@@ -199,13 +200,22 @@ TEST(NoiseReducer, ReverberationEstimateDecaysByTheRt60PerHop) {
   for (int i = 0; i < 40; ++i) fill(1.0f);         // noise: power 1
   const float excess = 1e4f - nr.noise_power(15);  // what the loud frame will hold above the noise before it
   fill(100.0f);                                    // a loud frame (40 dB above)
-  fill(1.0f);                                      // then silence: its tail is expected 6 dB below its excess
-  EXPECT_NEAR(nr.reverb_power(15) / excess, 0.2512f, 0.002f);
-  fill(1.0f);  // the tail of a tail: nothing above the noise was left, so no reverberation either
-  EXPECT_LT(nr.reverb_power(15), 0.01f * excess);
+  fill(1.0f);  // then silence: the frame before is now taken as tail, (1 - gamma) of its excess
+  const float first = nr.reverb_power(15);
+  EXPECT_NEAR(first / excess, 1.0f - nr.reverb_decay(), 0.002f);
+  for (int hop = 0; hop < 3; ++hop) {  // nothing new above the noise: the tail decays 6 dB per hop
+    const float before = nr.reverb_power(15);
+    fill(1.0f);
+    EXPECT_NEAR(nr.reverb_power(15) / before, nr.reverb_decay(), 0.01f) << hop;
+  }
   s.reverb_rt60_s = 0.0;
   noise_reducer dry(s, 10, 20);
   EXPECT_EQ(dry.reverb_decay(), 0.0f);
+  for (int i = 0; i < 40; ++i) {
+    for (auto& b : sp.bins) b = cfloat(i == 30 ? 100.0f : 1.0f, 0.0f);
+    dry.process(sp);
+    EXPECT_EQ(dry.reverb_power(15), 0.0f) << i;  // RT60 0: no reverberation term
+  }
 }
 
 namespace {

@@ -4,9 +4,11 @@
 // - stationary noise: lambda_n(k) by minima-controlled recursive averaging (MCRA, Cohen & Berdugo 2001), with a
 //   speech-presence probability p(k): the smoothed indicator S > 6 S_min, S the power smoothed across frequency
 //   (a triangle of +-70 Hz, as MCRA's frequency smoothing) and over 70 ms, S_min its minimum over 1.5-3 s;
-// - reverberation: lambda_r(k) = gamma * max(P'(k) - lambda_n'(k), 0), what the previous frame held above the
-//   stationary noise, decayed over one hop: a diffuse field decays by 60 dB per RT60, so per hop h the power
-//   falls by gamma = 10^(-6 h / RT60) (filter.reverb_rt60_s; 0.5 s: gamma = 0.25 at a 50 ms hop);
+// - reverberation and precedence: lambda_r(k) = gamma lambda_r'(k) + (1 - gamma) max(P'(k) - lambda_n'(k), 0),
+//   what the frames before held above the stationary noise, decaying as a diffuse field does (60 dB per RT60: per
+//   hop h the power falls by gamma = 10^(-6 h / RT60); filter.reverb_rt60_s; 0.5 s: gamma = 0.25 at a 50 ms hop),
+//   and normalised so that a sound held steady counts as all reverberation: only what a bin gains over its recent
+//   past is taken as direct sound (the precedence effect: onsets carry the direction);
 // - the SNR weight w(k) = xi / (1 + xi) with the decision-directed a-priori SNR (Ephraim & Malah; ref. [6])
 //   xi = max(0.7 S'(k) / lambda + 0.3 max(P / lambda - 1, 0), xi_min), lambda = lambda_n + lambda_r, S' = w'^2 P'
 //   the previous frame's clean power: a Wiener weight against stationary noise plus the reverberant tail.
@@ -42,6 +44,7 @@ class noise_reducer {
   int first_, last_, window_frames_, half_width_ = 0;
   double hop_s_ = 0.05;
   float reverb_decay_ = 0.0f;
+  bool reverb_on_ = false;
   int frames_ = 0, since_reset_ = 0;
   std::vector<float> smoothed_, minimum_, running_min_, presence_, noise_, reverb_, excess_, clean_;
   std::vector<float> power_, smoothed_f_;  // this frame: mean power over the channels, and smoothed in frequency
