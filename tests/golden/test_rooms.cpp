@@ -30,29 +30,36 @@ nlohmann::json suite_eval(const std::string& dir, const std::string& config, con
   return simulate_run_eval(dir, config, read_text(source_path("scenes/suite/" + scene)));
 }
 
+/// The golden talker scene with its position (azimuth 40, elevation 10, 2 m) replaced.
+std::string talker_scene_at(const std::string& position) {
+  std::string scene = read_text(source_path("scenes/suite/rt05_snr20_talker.scene"));
+  const std::string original = "azimuth: 40 elevation: 10 distance: 2 }";
+  const auto at = scene.find(original);
+  EXPECT_NE(at, std::string::npos);
+  if (at != std::string::npos) scene.replace(at, original.size(), position + " }");
+  return scene;
+}
+
 /// The first target: RT60 0.5 s, SNR 20 dB, one talker 1, 2 and 3 m away, roman6: median direction error
 /// of `estimate` <= 2 deg and a share of active frames within 10 deg of at least `share` (the estimate is null for
-/// the first n frames). At 3 m, beyond the room's critical distance (about 0.8 m), the median is 3.0-3.3 deg (not met
-/// yet): guarded at 4 deg.
+/// the first n frames). At 3 m the talker stands 0.24 m from a wall, beyond the room's critical distance (about
+/// 0.8 m): the hardest of the 3 m places (1.8-1.9 deg; 3.0-3.3 deg before the precedence weighting and the 16 kHz
+/// band).
 void talker_at_1_2_3_m(const std::string& dir, bool noise_reduction, double share) {
-  const std::string base = read_text(source_path("scenes/suite/rt05_snr20_talker.scene"));
   for (const char* distance : {"1", "2", "3"}) {
-    std::string scene = base;
-    const auto at = scene.find("distance: 2 }");
-    ASSERT_NE(at, std::string::npos);
-    scene.replace(at, 13, std::string("distance: ") + distance + " }");
+    const std::string scene = talker_scene_at(std::string("azimuth: 40 elevation: 10 distance: ") + distance);
     const auto r = simulate_run_eval(dir, config_with_noise_reduction(dir, "roman.conf", noise_reduction), scene);
     const auto& e = r["estimate"];
     std::printf("rt05 snr20 talker %s m roman6, noise reduction %s: estimate median %.2f deg, within 10 deg %.3f\n",
                 distance, noise_reduction ? "on" : "off", e["median_deg"].get<double>(),
                 e["within_10_deg"].get<double>());
-    EXPECT_LE(e["median_deg"].get<double>(), std::string(distance) == "3" ? 4.0 : 2.0) << distance;
+    EXPECT_LE(e["median_deg"].get<double>(), 2.0) << distance;
     EXPECT_GE(e["within_10_deg"].get<double>(), share) << distance;
   }
 }
 
 TEST(Rooms, TalkerRt05Snr20Roman6) {
-  // Met at 1 and 2 m (0.61 and 0.76 deg; within 10 deg 100 / 99.4 / 99.4 %).
+  // Noise reduction off: measured 0.44 / 0.31 / 1.83 deg; within 10 deg 100 / 100 / 98.7 %.
   talker_at_1_2_3_m(temp_dir("rooms-talker"), false, 0.95);
 }
 
@@ -80,10 +87,25 @@ TEST(Rooms, FanAloneIsNotASourceWithNoiseReduction) {
 }
 
 TEST(Rooms, TalkerRt05Snr20Roman6WithNoiseReduction) {
-  // Target 1 with filter.noise_reduction on (the default: SNR weight, reverberation estimate, noise cross-spectrum
-  // subtraction). Measured 1 / 2 / 3 m: median 0.64 / 0.91 / 3.32 deg, within 10 deg 0.994 / 0.955 / 0.987. The
-  // median meets the target (<= 2 deg) at 1 and 2 m; 3 m is guarded at 4 deg (talker_at_1_2_3_m).
+  // Target 1 with filter.noise_reduction on (the default: SNR weight with the precedence form of the reverberation
+  // estimate, noise cross-spectrum subtraction). Measured 1 / 2 / 3 m: median 0.50 / 0.26 / 1.89 deg, within
+  // 10 deg 0.993 / 0.966 / 0.986.
   talker_at_1_2_3_m(temp_dir("rooms-talker-nr"), true, 0.95);
+}
+
+TEST(Rooms, TalkerAt3mFromOtherPlacesInTheRoom) {
+  // Target 1 at 3 m from three more places in the same room (each 0.6 m or more from every wall), so that the
+  // target is not met at one place only. Measured median 0.92 / 1.77 / 0.64 deg.
+  const std::string dir = temp_dir("rooms-talker-3m");
+  for (const char* azimuth : {"-30", "0", "20"}) {
+    const auto r = simulate_run_eval(dir, config_with_noise_reduction(dir, "roman.conf", true),
+                                     talker_scene_at(std::string("azimuth: ") + azimuth + " elevation: 10 distance: 3"));
+    const auto& e = r["estimate"];
+    std::printf("rt05 snr20 talker 3 m at azimuth %s: estimate median %.2f deg, within 10 deg %.3f\n", azimuth,
+                e["median_deg"].get<double>(), e["within_10_deg"].get<double>());
+    EXPECT_LE(e["median_deg"].get<double>(), 2.0) << azimuth;
+    EXPECT_GE(e["within_10_deg"].get<double>(), 0.9) << azimuth;
+  }
 }
 
 /// The talker's share of its scored frames with the estimate within 10 deg, with a fan `scene` at some level.
@@ -98,12 +120,14 @@ double talker_wins(const std::string& dir, bool noise_reduction, const std::stri
 
 TEST(Rooms, TalkerWinsOverAFanWithNoiseReduction) {
   // Target 2: a fan 6 dB (rt05_fan6_talker: 7 dB at the mics) and 2 dB below the talker. Without noise reduction
-  // plain PHAT loses every frame to the fan; with it the fan's cross-spectrum is removed. Measured 0.951 (6 dB)
-  // and 0.811 (2 dB); the target is 0.8 for both.
+  // plain PHAT loses almost every frame to the fan; with it the fan's cross-spectrum is removed. Measured
+  // 0.957 (6 dB) and 0.923 (2 dB); the target is 0.8 for both.
   const std::string dir = temp_dir("rooms-fan-talker");
   EXPECT_GE(talker_wins(dir, true, "rt05_fan6_talker.scene"), 0.8);
   EXPECT_GE(talker_wins(dir, true, "rt05_fan2_talker.scene"), 0.8);
-  EXPECT_LE(talker_wins(dir, false, "rt05_fan6_talker.scene"), 0.1);  // measured 0.012: the fan wins
+  // Without noise reduction the fan wins: measured 0.012 with the band to 8 kHz, 0.131 with it to 16 kHz (the
+  // talker's fricatives above 8 kHz, where the fan is weak, take some frames back).
+  EXPECT_LE(talker_wins(dir, false, "rt05_fan6_talker.scene"), 0.25);
 }
 
 }  // namespace

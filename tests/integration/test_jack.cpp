@@ -674,7 +674,13 @@ int start_served_jack(std::unique_ptr<child>& proc, const jack_server& srv, cons
     const auto deadline = clock_type::now() + std::chrono::seconds(30);
     while (clock_type::now() < deadline && proc->running()) {
       const net_test::http_reply h = net_test::get(port, "/health");
-      if (h.status == 200) return port;
+      if (h.status == 200) {
+        // The server answers from its own thread as soon as it listens; the "viewer at" line follows on stderr.
+        const auto printed = clock_type::now() + std::chrono::seconds(5);
+        while (clock_type::now() < printed && read_text(dir + "/err.txt").find("viewer at") == std::string::npos)
+          std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        return port;
+      }
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
     if (proc->running() || read_text(dir + "/err.txt").find("cannot serve") == std::string::npos) return 0;

@@ -397,7 +397,7 @@ TEST(config, paper_only_conf_runs_on_defaults) {
   EXPECT_EQ(p.hop_samples, 2400);
   EXPECT_EQ(p.speed_of_sound_m_s, d.speed_of_sound_m_s);
   EXPECT_EQ(p.band_low_hz, 100.0);
-  EXPECT_EQ(p.band_high_hz, 12000.0);
+  EXPECT_EQ(p.band_high_hz, 16000.0);
   EXPECT_TRUE(p.noise_reduction);
   EXPECT_EQ(p.domain, earshot::beam_domain::frequency);
   EXPECT_EQ(p.weighting, earshot::weighting_kind::phat);
@@ -505,7 +505,7 @@ TEST(config, integers_may_be_written_with_a_zero_fraction) {
 }
 
 TEST(config, defaults_adapt_to_low_sample_rates_and_short_frames) {
-  // 8 kHz: band_high_hz defaults to Nyquist, not 12000; 1024-sample frames: the 50 ms hop shrinks to a frame.
+  // 8 kHz: band_high_hz defaults to Nyquist, not 16000; 1024-sample frames: the 50 ms hop shrinks to a frame.
   const settings s = load_text(edit("sample_rate: 48000", "sample_rate: 8000"));
   EXPECT_EQ(s.band_high_hz, 4000.0);
   EXPECT_EQ(s.hop_samples, 400);
@@ -724,7 +724,7 @@ TEST(config, ranges_of_the_extra_blocks) {
       {"grid{ recursion_depth: 2.5 }", "grid.recursion_depth", "2.5", "not an integer"},
       {"propagation{ speed_of_sound: 100 }", "propagation.speed_of_sound", "100", "[200, 500]"},
       {"filter{ band_low_hz: -1 }", "filter.band_low_hz", "-1", ">= 0"},
-      {"filter{ band_low_hz: 13000 }", "filter.band_low_hz", "13000", "must be below band_high_hz (12000 Hz)"},
+      {"filter{ band_low_hz: 17000 }", "filter.band_low_hz", "17000", "must be below band_high_hz (16000 Hz)"},
       {"filter{ band_low_hz: 600 band_high_hz: 500 }", "filter.band_low_hz", "600", "must be below"},
       {"filter{ band_high_hz: 30000 }", "filter.band_high_hz", "30000", "at most 24000 Hz"},
       {"filter{ noise_reduction: yes }", "filter.noise_reduction", "yes", "expected one of: on, off"},
