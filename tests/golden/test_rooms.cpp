@@ -98,8 +98,9 @@ TEST(Rooms, TalkerAt3mFromOtherPlacesInTheRoom) {
   // target is not met at one place only. Measured median 0.92 / 1.77 / 0.64 deg.
   const std::string dir = temp_dir("rooms-talker-3m");
   for (const char* azimuth : {"-30", "0", "20"}) {
-    const auto r = simulate_run_eval(dir, config_with_noise_reduction(dir, "roman.conf", true),
-                                     talker_scene_at(std::string("azimuth: ") + azimuth + " elevation: 10 distance: 3"));
+    const auto r =
+        simulate_run_eval(dir, config_with_noise_reduction(dir, "roman.conf", true),
+                          talker_scene_at(std::string("azimuth: ") + azimuth + " elevation: 10 distance: 3"));
     const auto& e = r["estimate"];
     std::printf("rt05 snr20 talker 3 m at azimuth %s: estimate median %.2f deg, within 10 deg %.3f\n", azimuth,
                 e["median_deg"].get<double>(), e["within_10_deg"].get<double>());

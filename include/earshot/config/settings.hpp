@@ -59,7 +59,7 @@ struct settings {
   double speed_of_sound_m_s = 343.0;  ///< propagation.speed_of_sound
   // filter{}
   double band_low_hz = 100.0;    ///< filter.band_low_hz
-  double band_high_hz = 16000.0;  ///< filter.band_high_hz
+  double band_high_hz = 16000.0; ///< filter.band_high_hz
   bool noise_reduction = true;   ///< filter.noise_reduction: on|off (noise estimate, SNR weight, subtraction)
   bool noise_subtraction = true; ///< filter.noise_subtraction: on|off (per-pair noise cross-spectrum removed)
   double reverb_rt60_s = 0.5;    ///< filter.reverb_rt60_s: decay of the reverberation estimate (0: none)
