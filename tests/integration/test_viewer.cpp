@@ -255,10 +255,17 @@ TEST(viewer_server, stalled_and_many_clients_do_not_slow_the_pipeline) {
   // The bound: within 10% of the run with no client, in the pipeline thread's own time per frame: the
   // work the clients add (measured in the hook, where it is done) ...
   EXPECT_LT(extra_ms, 0.10 * cpu_base) << "clients make the pipeline thread work more than 10% harder";
-  // ... and the whole thread, best of each, which also sees any other effect (cache, the server thread's work
-  // landing on this thread). Identical runs here differed by up to 20% in thread CPU time under the other jobs'
-  // load (the stages' memory traffic competes), so the whole-thread bound is 25%.
-  EXPECT_LT(cpu_loaded, 1.25 * cpu_base) << "clients make the pipeline thread work harder";
+  // ... and the whole thread, which also sees any other effect (cache, the server thread's work landing on this
+  // thread). Identical runs here differed by up to 20% in thread CPU time under the other jobs' load (the stages'
+  // memory traffic competes), so the whole-thread bound is 25%, on the median of the pairs' ratios: each pair runs
+  // its two back to back, under the same load (the best of each over all runs once compared a no-client run of
+  // 0.86 ms with loaded ones, when the other no-client runs took 0.93-1.15 ms).
+  std::vector<double> ratios;
+  for (int i = 0; i < pairs; ++i) ratios.push_back(loaded[i].cpu_ms / base[i].cpu_ms);
+  std::sort(ratios.begin(), ratios.end());
+  const double ratio = 0.5 * (ratios[pairs / 2 - 1] + ratios[pairs / 2]);
+  std::printf("pipeline thread CPU, loaded / no client, median over the pairs: %.3f\n", ratio);
+  EXPECT_LT(ratio, 1.25) << "clients make the pipeline thread work harder";
   // Never waiting for a client: a blocking write, or a lock held across one, waits on nearly every frame once
   // the stalled client's socket is full; a short contended lock with the server thread may wait now and then.
   EXPECT_LT(static_cast<double>(waits), 0.02 * static_cast<double>(frames)) << "the pipeline waited while publishing";
