@@ -161,7 +161,7 @@ void srp_frequency::process(const spectra& in, energy_map& out) noexcept {
   point_spread_weights(in);
   ifft_.execute();
   upsample();
-  recompute(out, 0, num_points_);
+  recompute(out);
   out.noise_sigma = noise_sigma_;
 }
 
@@ -339,24 +339,22 @@ cfloat srp_frequency::noise_cross_spectrum(std::size_t q, int k) const noexcept 
   return noise_[q * static_cast<std::size_t>(band_.count()) + static_cast<std::size_t>(k - band_.first)];
 }
 
-void srp_frequency::recompute(energy_map& out, std::size_t first, std::size_t count) noexcept {
+void srp_frequency::recompute(energy_map& out) noexcept {
   const double scale = scale_;
   const float inv = scale > 0 ? static_cast<float>(1.0 / scale) : 0.0f;
-  const std::size_t end = std::min(num_points_, first + count);
-  if (first >= end) return;
   // Pair-major: the energy row stays in cache while each pair's small upsampled correlation is gathered.
   float* e = out.values.data();
-  std::fill(e + first, e + end, 0.0f);
+  std::fill(out.values.begin(), out.values.end(), 0.0f);
   for (int q = 0; q < num_pairs_; ++q) {
     const float* u = upsampled_.data() + static_cast<std::size_t>(q) * row_;
     const std::uint16_t* idx = index_.data() + static_cast<std::size_t>(q) * num_points_;
     const float* fr = frac_.data() + static_cast<std::size_t>(q) * num_points_;
-    for (std::size_t p = first; p < end; ++p) {
+    for (std::size_t p = 0; p < num_points_; ++p) {
       const float a = u[idx[p]], b = u[idx[p] + 1];
       e[p] += a + fr[p] * (b - a);
     }
   }
-  for (std::size_t p = first; p < end; ++p) e[p] *= inv;
+  for (std::size_t p = 0; p < num_points_; ++p) e[p] *= inv;
 }
 
 void srp_frequency::mic_delays(vec3 point, double* d) const noexcept {

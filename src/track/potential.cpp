@@ -3,7 +3,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 
 #include "earshot/beam/srp.hpp"
 
@@ -23,16 +22,7 @@ potential_finder::potential_finder(const settings& s, const sphere_grid& grid)
       threshold_(s.activity_threshold_sigma),
       floor_ratio_(s.activity_floor_ratio),
       scratch_(grid.num_points()),
-      masked_(grid.points_per_sphere(), 0) {
-  // The further maxima (after suppression) are searched on one sphere, the one nearest the middle of the radii in
-  // log distance, and then refined in direction and distance like the first: a fifth of the map to recompute on
-  // five spheres (measured: the recomputations were a quarter of a frame's time).
-  const auto [lo, hi] = std::minmax_element(grid.radii().begin(), grid.radii().end());
-  const double middle = std::sqrt(*lo * *hi);
-  for (std::size_t i = 1; i < grid.num_spheres(); ++i)
-    if (std::abs(std::log(grid.radii()[i] / middle)) < std::abs(std::log(grid.radii()[search_sphere_] / middle)))
-      search_sphere_ = i;
-}
+      masked_(grid.points_per_sphere(), 0) {}
 
 void potential_finder::process(srp_beamformer& beam, const energy_map& map, const refined_peak& first,
                                const activity_result& activity, potential_set& out) noexcept {
@@ -61,21 +51,16 @@ void potential_finder::process(srp_beamformer& beam, const energy_map& map, cons
   const std::size_t per_sphere = grid_.points_per_sphere();
   vec3 found = first.position;
   for (int q = 1; q < count_; ++q) {
-    peak_result pk;
     if (suppressing) {
-      const std::size_t from = search_sphere_ * per_sphere;
-      beam.recompute(scratch_, from, per_sphere);
-      pk.energy = -std::numeric_limits<float>::infinity();
-      for (std::size_t p = from; p < from + per_sphere; ++p)
-        if (scratch_.values[p] > pk.energy) pk.energy = scratch_.values[p], pk.index = p;
+      beam.recompute(scratch_);
     } else {
       const vec3 u = normalized(found);
       for (std::size_t k = 0; k < per_sphere; ++k)
         if (dot(grid_.directions()[k], u) >= mask_cos) masked_[k] = 1;
       for (std::size_t p = 0; p < scratch_.values.size(); ++p)
         if (masked_[grid_.direction_of(p)] != 0) scratch_.values[p] = -1e30f;
-      pk = find_peak(scratch_);
     }
+    const peak_result pk = find_peak(scratch_);
     refined_peak rp = refiner_.refine(beam, pk.index);
     if (!suppressing) {
       // The refinement climbs the unmasked map: a grid maximum just outside a mask can climb back towards an

@@ -370,8 +370,8 @@ TEST(NoiseReduction, SuppressionRemovesANarrowBandSourcesSidelobes) {
   const auto width = static_cast<float>(s.tracker.suppress_samples);
   ASSERT_TRUE(srp.suppress(source, width));
   ASSERT_TRUE(plain.suppress(source, width));
-  srp.recompute(map, 0, map.values.size());
-  plain.recompute(plain_map, 0, plain_map.values.size());
+  srp.recompute(map);
+  plain.recompute(plain_map);
   const float left = find_peak(map).energy / peak, plain_left = find_peak(plain_map).energy / plain_peak;
   std::printf("narrow band: largest maximum left after suppression %.3f (zeroing only: %.3f) of the source's\n", left,
               plain_left);

@@ -82,9 +82,8 @@ class srp_beamformer {
   /// scaled to the pair's value at the source's TDOA): a narrow weighted band has wide, strong sidelobes that
   /// the zeroing alone leaves as false sources. Returns false when the beamformer cannot do it.
   virtual bool suppress(vec3 /*point*/, float /*width_samples*/) noexcept { return false; }
-  /// Recomputes the map's points first .. first + count - 1 from the (suppressed) correlations of the frame last
-  /// processed (the others are left as they are).
-  virtual void recompute(energy_map& /*out*/, std::size_t /*first*/, std::size_t /*count*/) noexcept {}
+  /// Recomputes the map from the (suppressed) correlations of the frame last processed.
+  virtual void recompute(energy_map& /*out*/) noexcept {}
 };
 
 class srp_frequency final : public srp_beamformer {
@@ -93,7 +92,7 @@ class srp_frequency final : public srp_beamformer {
   void process(const spectra& in, energy_map& out) noexcept override;
   float energy_at(vec3 point) const noexcept override;
   bool suppress(vec3 point, float width_samples) noexcept override;
-  void recompute(energy_map& out, std::size_t first, std::size_t count) noexcept override;
+  void recompute(energy_map& out) noexcept override;
   /// The upsampled cross-correlation of pair q at lag tau (samples), as used for the map (for tests).
   float correlation_at(std::size_t q, float tau) const noexcept;
   /// The noise cross-spectrum estimate N_q(k) of pair q (0 without noise subtraction), for tests.

@@ -74,7 +74,6 @@ class potential_finder {
   double threshold_, floor_ratio_;
   energy_map scratch_;
   std::vector<unsigned char> masked_;  // per grid direction, fallback only
-  std::size_t search_sphere_ = 0;      // the sphere the further maxima are searched on (refined after)
 };
 
 }  // namespace earshot
