@@ -227,10 +227,13 @@ TEST(viewer_server, stalled_and_many_clients_do_not_slow_the_pipeline) {
   const double rtf_base = best(base, &sample::rtf, false), rtf_loaded = best(loaded, &sample::rtf, false);
   // The work clients add is done in the publishing hook; its CPU time is measured on its own, free of the
   // noise of the stages (which do the same work either way). Median over the loaded runs.
+  auto median = [](std::vector<double> v) {  // of the pairs' values (pairs is even)
+    std::sort(v.begin(), v.end());
+    return 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+  };
   std::vector<double> extra;
   for (int i = 0; i < pairs; ++i) extra.push_back(loaded[i].publish_cpu_ms - base[i].publish_cpu_ms);
-  std::sort(extra.begin(), extra.end());
-  const double extra_ms = 0.5 * (extra[pairs / 2 - 1] + extra[pairs / 2]);
+  const double extra_ms = median(extra);
   std::int64_t waits = 0, frames = 0;
   double publish_max = 0;
   for (const auto& s : loaded) {
@@ -262,8 +265,7 @@ TEST(viewer_server, stalled_and_many_clients_do_not_slow_the_pipeline) {
   // 0.86 ms with loaded ones, when the other no-client runs took 0.93-1.15 ms).
   std::vector<double> ratios;
   for (int i = 0; i < pairs; ++i) ratios.push_back(loaded[i].cpu_ms / base[i].cpu_ms);
-  std::sort(ratios.begin(), ratios.end());
-  const double ratio = 0.5 * (ratios[pairs / 2 - 1] + ratios[pairs / 2]);
+  const double ratio = median(ratios);
   std::printf("pipeline thread CPU, loaded / no client, median over the pairs: %.3f\n", ratio);
   EXPECT_LT(ratio, 1.25) << "clients make the pipeline thread work harder";
   // Never waiting for a client: a blocking write, or a lock held across one, waits on nearly every frame once
