@@ -52,3 +52,15 @@ if(NOT EARSHOT_SANITIZE AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/rt/test_ring.cpp)
                          ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1")
   endif()
 endif()
+
+# What `earshot run` writes, byte for byte apart from its timing fields, for the demo and the project's scenes,
+# against the digests recorded in tests/golden/output_digests.txt (scripts/output_digest.sh): a change that
+# means to restructure the code, not change its results, keeps them. Not in the sanitizer build: its
+# RelWithDebInfo code may round differently, and the digests are of the Release build's output.
+if(NOT EARSHOT_SANITIZE)
+  add_test(NAME golden.output_digests
+           COMMAND ${PROJECT_SOURCE_DIR}/scripts/output_digest.sh $<TARGET_FILE:earshot>
+                   ${CMAKE_CURRENT_BINARY_DIR}/output_digests --check
+                   ${CMAKE_CURRENT_SOURCE_DIR}/golden/output_digests.txt)
+  set_tests_properties(golden.output_digests PROPERTIES LABELS golden)
+endif()
