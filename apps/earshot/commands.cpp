@@ -1,7 +1,5 @@
 // SPDX-License-Identifier: MIT
 #include "commands.hpp"
-#include "jack_commands.hpp"
-#include "serve.hpp"
 
 #include <unistd.h>
 
@@ -13,13 +11,19 @@
 #include <iostream>
 #include <sstream>
 
+#include "earshot/capture/file_source.hpp"
 #include "earshot/config/settings.hpp"
 #include "earshot/core/error.hpp"
 #include "earshot/default_config.hpp"
 #include "earshot/eval/eval.hpp"
 #include "earshot/eval/suite.hpp"
-#include "earshot/pipeline/run.hpp"
+#include "earshot/run/json_lines_sink.hpp"
+#include "earshot/run/runner.hpp"
+#include "earshot/run/server_sink.hpp"
 #include "earshot/sim/scene.hpp"
+#include "jack_commands.hpp"
+#include "serve.hpp"
+#include "terminal.hpp"
 
 namespace earshot::cli {
 
@@ -43,20 +47,26 @@ int command_run(const run_args& a, const std::atomic<bool>& stop) {
     std::cout << to_config_text(s);
     return 0;
   }
-  if (a.jack) return command_run_jack(a, s, stop);  // live; serves --serve PORT itself, with the same feed
-  line_writer out(a.output);
+  if (a.jack) return command_run_jack(a, s, stop);  // live: the same runner and sinks, a JACK source
+  file_source source(a.input, s, a.resample);       // the input is checked before the output is touched
+  runner r(s);
   run_options opt;
   opt.sector_maps = a.sector_maps;
-  opt.resample = a.resample;
   opt.realtime = a.realtime;
-  opt.progress = !a.no_progress && isatty(STDERR_FILENO);
   opt.stop = &stop;
-  std::unique_ptr<net_server> server;  // --serve PORT (serve.hpp)
+  json_lines_sink out(a.output);
+  r.add_sink(out);
+  std::unique_ptr<net_server> server;  // --serve PORT
+  std::unique_ptr<server_sink> serve;
   if (a.serve_port > 0) {
-    server = start_server(s, a.bind, a.serve_port);
-    feed_server(opt, *server, a.sector_maps);
+    server = start_server(r.pipe(), a.bind, a.serve_port);
+    serve = std::make_unique<server_sink>(*server);
+    r.add_sink(*serve);
   }
-  run_file(s, a.input, out, opt);
+  const double hop_s = s.hop_samples / s.sample_rate_hz;
+  progress_sink progress(static_cast<std::int64_t>(source.duration_s() / hop_s) + 1);
+  if (!a.no_progress && isatty(STDERR_FILENO)) r.add_sink(progress);
+  r.run(source, opt);
   return 0;
 }
 
@@ -117,46 +127,9 @@ int command_eval(const eval_args& a) {
   return 0;
 }
 
-namespace {
-
-// A compact live view: the current estimate and the centre-height sector map unrolled (rows: distance fields,
-// columns: the sectors from -180 to 180 degrees).
-void draw_view(const frame_result& r, const pipeline& p, bool first) {
-  static const char* shades = " .:-=+*#%@";
-  const sector_mapper& m = p.sectors();
-  std::string s;
-  if (!first) s += "\x1b[" + std::to_string(m.num_fields() + 3) + "F";
-  char line[256];
-  std::snprintf(line, sizeof line, "t=%6.2fs %-8s peak az %7.1f el %6.1f d %5.2f m", r.t_s,
-                r.active ? "ACTIVE" : "silent", r.peak.azimuth_deg, r.peak.elevation_deg, r.peak.distance_m);
-  s += std::string(line) + "\x1b[K\n";
-  if (r.has_estimate)
-    std::snprintf(line, sizeof line, "estimate   az %7.1f el %6.1f d %5.2f m", r.estimate.azimuth_deg,
-                  r.estimate.elevation_deg, r.estimate.distance_m);
-  else
-    std::snprintf(line, sizeof line, "estimate   (averaging)");
-  s += std::string(line) + "\x1b[K\n";
-  s += "sector map, height 0 (columns: azimuth -180..180, rows: near..far)\x1b[K\n";
-  const int half = m.num_sectors() / 2;
-  for (int f = 0; f < m.num_fields(); ++f) {
-    std::snprintf(line, sizeof line, "  %5.2f m |", p.grid().radii()[static_cast<std::size_t>(f)]);
-    s += line;
-    for (int i = 0; i < m.num_sectors(); ++i) {
-      const int sector = (i + half) % m.num_sectors();
-      const float v = m.values()[m.cell_index(0, sector, f)];
-      s += shades[std::clamp(static_cast<int>(v * 9.99f), 0, 9)];
-    }
-    s += "|\x1b[K\n";
-  }
-  std::fputs(s.c_str(), stderr);
-  std::fflush(stderr);
-}
-
-}  // namespace
-
 int command_demo(const demo_args& a, const std::atomic<bool>& stop) {
-  const settings s = settings_from_tree(config::parse_text(default_config_text, "<embedded roman.conf>"),
-                                        "<embedded roman.conf>");
+  const settings s =
+      settings_from_tree(config::parse_text(default_config_text, "<embedded roman.conf>"), "<embedded roman.conf>");
   std::filesystem::create_directories(a.output_dir);
   const std::string wav = a.output_dir + "/demo.wav", truth_path = a.output_dir + "/demo-truth.json",
                     out_path = a.output_dir + "/demo.jsonl";
@@ -174,32 +147,30 @@ int command_demo(const demo_args& a, const std::atomic<bool>& stop) {
   std::cerr << "earshot demo: localizing " << wav << " -> " << out_path << "\n";
   run_summary summary;
   {
-    line_writer out(out_path);
+    file_source source(wav, s, false);
+    runner run(s);
     run_options opt;
     opt.sector_maps = true;
     opt.realtime = a.realtime;
     opt.stop = &stop;
-    const bool view = !a.no_view && isatty(STDERR_FILENO);
-    bool first = true;
-    int count = 0;
-    if (view)
-      opt.on_frame = [&](const frame_result& fr, const pipeline& p) {
-        if (count++ % 4 != 0) return;
-        draw_view(fr, p, first);
-        first = false;
-      };
+    json_lines_sink out(out_path);
+    run.add_sink(out);
+    terminal_view_sink view;
+    if (!a.no_view && isatty(STDERR_FILENO)) run.add_sink(view);
     // The viewer server, only while the run lasts (so `make demo` ends by itself on machines without a browser).
     std::unique_ptr<net_server> server;
+    std::unique_ptr<server_sink> serve;
     if (!a.no_serve) {
       try {
-        server = start_server(s, "127.0.0.1", 8765);
+        server = start_server(run.pipe(), "127.0.0.1", 8765);
       } catch (const runtime_failure&) {
-        server = start_server(s, "127.0.0.1", 0);  // 8765 is taken: any free port
+        server = start_server(run.pipe(), "127.0.0.1", 0);  // 8765 is taken: any free port
       }
       if (!a.realtime) std::cerr << "earshot demo: (add --realtime to watch it in the viewer)\n";
-      feed_server(opt, *server, true);
+      serve = std::make_unique<server_sink>(*server);
+      run.add_sink(*serve);
     }
-    summary = run_file(s, wav, out, opt);
+    summary = run.run(source, opt);
   }
   std::ifstream est(out_path);
   eval::options eo;
@@ -211,14 +182,15 @@ int command_demo(const demo_args& a, const std::atomic<bool>& stop) {
     const auto& fan = r.truth["noise_sources"][0];
     const auto& fp = fan["positions"][0];
     const vec3 fan_at{fp["x"].get<double>(), fp["y"].get<double>(), fp["z"].get<double>()};
-    std::printf("\nScene: office %g x %g x %g m, RT60 %.2f s (wall absorption %.2f), the robot's head at %.1f m; "
-                "talker (speech-like) moved every 2.5 s among 13 positions 0.5-2.9 m away; fan at azimuth %.0f, "
-                "elevation %.0f, %.1f m, %.1f dB below the talker at the microphones; sensor noise %g dB below the "
-                "talker\n",
-                room["size"][0].get<double>(), room["size"][1].get<double>(), room["size"][2].get<double>(),
-                room["rt60"].get<double>(), room["absorption"].get<double>(), room["array"][2].get<double>(),
-                azimuth_deg(fan_at), elevation_deg(fan_at), norm(fan_at),
-                r.truth["sources"][0]["mic_level_db"].get<double>() - fan["mic_level_db"].get<double>(), sc.snr_db);
+    std::printf(
+        "\nScene: office %g x %g x %g m, RT60 %.2f s (wall absorption %.2f), the robot's head at %.1f m; "
+        "talker (speech-like) moved every 2.5 s among 13 positions 0.5-2.9 m away; fan at azimuth %.0f, "
+        "elevation %.0f, %.1f m, %.1f dB below the talker at the microphones; sensor noise %g dB below the "
+        "talker\n",
+        room["size"][0].get<double>(), room["size"][1].get<double>(), room["size"][2].get<double>(),
+        room["rt60"].get<double>(), room["absorption"].get<double>(), room["array"][2].get<double>(),
+        azimuth_deg(fan_at), elevation_deg(fan_at), norm(fan_at),
+        r.truth["sources"][0]["mic_level_db"].get<double>() - fan["mic_level_db"].get<double>(), sc.snr_db);
   }
   std::cout << "\nError per position (estimate = the paper's two-step average; peak = the best grid point)\n";
   std::cout << eval::per_position_table(rows);

@@ -5,9 +5,11 @@
 #include <cstdlib>
 #include <iostream>
 
-#include "earshot/io/json_lines.hpp"
 #ifdef EARSHOT_HAVE_JACK
 #include "earshot/capture/jack_source.hpp"
+#include "earshot/run/json_lines_sink.hpp"
+#include "earshot/run/runner.hpp"
+#include "earshot/run/server_sink.hpp"
 #include "serve.hpp"
 #endif
 
@@ -16,28 +18,28 @@ namespace earshot::cli {
 #ifdef EARSHOT_HAVE_JACK
 
 int command_run_jack(const run_args& a, const settings& s, const std::atomic<bool>& stop) {
-  line_writer out(a.output);
+  runner r(s);  // the pipeline first: building it takes a while, and the ring would fill meanwhile
   jack_options jo;
   jo.server_name = a.jack_server;
   jo.connect = a.connect;
   jo.resample = a.resample;
-  jack_run_options o;
-  o.sector_maps = a.sector_maps;
-  o.stop = &stop;
+  jack_frame_source source(s, jo, [](const std::string& m) { std::cerr << "earshot: " << m << "\n"; });
+  run_options opt;
+  opt.sector_maps = a.sector_maps;
+  opt.stop = &stop;
   // Test hook: slow the processing thread down (milliseconds per frame) so the ring overflows.
-  if (const char* slow = std::getenv("EARSHOT_TEST_SLOW_MS")) o.test_slow_ms = std::max(0, std::atoi(slow));
-  o.on_notice = [](const std::string& m) { std::cerr << "earshot: " << m << "\n"; };
-  // --serve PORT: the same server and feed as a file run (serve.hpp), fed from the processing thread after each
-  // frame line; the final stats line closes it. It is destroyed after run_jack returns or throws.
-  std::unique_ptr<net_server> server;
+  if (const char* slow = std::getenv("EARSHOT_TEST_SLOW_MS")) opt.test_slow_ms = std::max(0, std::atoi(slow));
+  json_lines_sink out(a.output);
+  r.add_sink(out);
+  std::unique_ptr<net_server> server;  // --serve PORT: served as a file run is
+  std::unique_ptr<server_sink> serve;
   if (a.serve_port > 0) {
-    server = start_server(s, a.bind, a.serve_port);
-    server_feed feed = make_server_feed(*server, a.sector_maps);
-    o.on_frame = std::move(feed.on_frame);
-    o.on_stats = std::move(feed.on_stats);
+    server = start_server(r.pipe(), a.bind, a.serve_port);
+    serve = std::make_unique<server_sink>(*server);
+    r.add_sink(*serve);
   }
-  const jack_run_summary sum = run_jack(s, jo, out, o);
-  if (sum.server_shutdown) {
+  const run_summary sum = r.run(source, opt);
+  if (sum.end_reason == "server_shutdown") {
     std::cerr << "earshot: failure: the JACK server" << (a.jack_server.empty() ? "" : " '" + a.jack_server + "'")
               << " went away (shut down or killed); " << sum.frames
               << " frames written, the output ends with its stats and end lines (reason server_shutdown)\n";

@@ -15,7 +15,7 @@
 
 #include "earshot/core/error.hpp"
 #include "earshot/io/json_lines.hpp"
-#include "earshot/pipeline/run.hpp"
+#include "earshot/run/runner.hpp"
 #include "earshot/sim/scene.hpp"
 #include "text.hpp"
 
@@ -180,10 +180,7 @@ std::vector<suite_row> run_suite(const std::string& dir, const std::vector<std::
         if (!t) throw runtime_failure("cannot write " + truth_path);
       }
       const auto t1 = std::chrono::steady_clock::now();
-      {
-        line_writer out(out_path);
-        run_file(arrays[a], wav, out, run_options{});
-      }
+      run_file(arrays[a], wav, out_path);
       const auto t2 = std::chrono::steady_clock::now();
       row.render_s = std::chrono::duration<double>(t1 - t0).count();
       row.run_s = std::chrono::duration<double>(t2 - t1).count();

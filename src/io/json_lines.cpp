@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -33,10 +34,14 @@ line_writer::~line_writer() {
     std::fflush(file_);
 }
 
-void line_writer::write(const nlohmann::json& line) {
-  std::string text = line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
-  text.push_back('\n');
-  if (std::fwrite(text.data(), 1, text.size(), file_) != text.size())
+std::string json_line_text(const nlohmann::json& line) {
+  return line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+void line_writer::write(const nlohmann::json& line) { write_line(json_line_text(line)); }
+
+void line_writer::write_line(const std::string& text) {
+  if (std::fwrite(text.data(), 1, text.size(), file_) != text.size() || std::fputc('\n', file_) == EOF)
     throw runtime_failure("cannot write to " + (path_ == "-" ? std::string("standard output") : path_) + ": " +
                           std::strerror(errno));
   if (flush_each_) flush();
@@ -48,21 +53,23 @@ void line_writer::flush() {
                           std::strerror(errno));
 }
 
-double round_to(double x, double step) noexcept {
-  if (!std::isfinite(x)) return 0.0;
-  // Divide by the whole number 1/step (not multiply by step) so that the result is the double nearest the
-  // decimal value and prints short (0.01308, not 0.013080000000000001).
-  const double inv = std::round(1.0 / step);
-  return std::round(x * inv) / inv;
+nlohmann::json point_json(const located_point& p) {
+  return {{"x", round_to(p.position.x, 1e-4)},
+          {"y", round_to(p.position.y, 1e-4)},
+          {"z", round_to(p.position.z, 1e-4)},
+          {"azimuth", round_to(p.azimuth_deg, 1e-2)},
+          {"elevation", round_to(p.elevation_deg, 1e-2)},
+          {"distance", round_to(p.distance_m, 1e-4)}};
 }
 
-nlohmann::json point_json(const located_point& p) {
-  return {{"x", round_to(p.position.x, 1e-4)},          {"y", round_to(p.position.y, 1e-4)},
-          {"z", round_to(p.position.z, 1e-4)},          {"azimuth", round_to(p.azimuth_deg, 1e-2)},
-          {"elevation", round_to(p.elevation_deg, 1e-2)}, {"distance", round_to(p.distance_m, 1e-4)}};
-}
+namespace {
+std::atomic<std::uint64_t> frame_lines_built{0};
+}  // namespace
+
+std::uint64_t frame_json_count() noexcept { return frame_lines_built.load(std::memory_order_relaxed); }
 
 nlohmann::json frame_json(const frame_result& r, const sector_mapper* maps) {
+  frame_lines_built.fetch_add(1, std::memory_order_relaxed);
   nlohmann::json j;
   j["type"] = "frame";
   j["frame"] = r.frame;

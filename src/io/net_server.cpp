@@ -586,8 +586,9 @@ nlohmann::json viewer_config_json(const settings& s, const sphere_grid& grid, co
                        "counter-clockwise"}}}};
 }
 
-std::string viewer_event_json(const frame_result& r, const pipeline& p) {
-  nlohmann::json j = frame_json(r, nullptr);
+std::string viewer_event_json(const nlohmann::json& frame_line, const pipeline& p) {
+  nlohmann::json j = frame_line;
+  j.erase("sector_maps");
   const std::vector<float>& e = p.energies().values;
   float vmax = 0.0f;
   for (float v : e) vmax = std::max(vmax, v);

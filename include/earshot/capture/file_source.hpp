@@ -1,8 +1,8 @@
 // SPDX-License-Identifier: MIT
-// Reads a multichannel WAV/FLAC file (libsndfile) and cuts it into analysis frames of frame_samples, one every
-// hop_samples (frame k starts at input sample k * hop). The last partial frame is zero-padded and flagged, never
-// dropped. NaN/Inf samples are zeroed and counted; samples at full scale are counted as clipped. With resample,
-// a file at another sample rate is converted (libsamplerate, streaming) to the configured rate.
+// Reads a multichannel WAV/FLAC file (libsndfile) as a frame source (frame_source.hpp): analysis frames of
+// frame_samples, one every hop_samples (capture/hop_framer.hpp). The last partial frame is zero-padded and
+// flagged, never dropped. NaN/Inf samples are zeroed and counted, samples at full scale counted as clipped (before
+// any conversion). With resample, a file at another sample rate is converted (capture/resampler.hpp).
 // Checks at open: missing/unreadable, not audio, channel count, sample rate, empty, shorter than one frame;
 // each an input_error naming the file. Not real-time code (file I/O).
 #pragma once
@@ -11,27 +11,27 @@
 #include <memory>
 #include <string>
 
+#include "earshot/capture/frame_source.hpp"
 #include "earshot/config/settings.hpp"
-#include "earshot/core/blocks.hpp"
 
 namespace earshot {
 
-struct input_counters {
-  std::int64_t samples_read = 0;  ///< per channel, at the configured rate
-  std::int64_t nan_zeroed = 0;    ///< individual samples (all channels)
-  std::int64_t clipped = 0;       ///< individual samples at |x| >= 0.999 (all channels)
-  std::int64_t padded_frames = 0;
-};
-
-class file_source {
+class file_source final : public frame_source {
  public:
   file_source(const std::string& path, const settings& s, bool resample);
-  ~file_source();
+  ~file_source() override;
   file_source(const file_source&) = delete;
   file_source& operator=(const file_source&) = delete;
 
-  /// Fills the next frame; false at the end of the input.
-  bool next(audio_frame& out);
+  /// The next frame (frame_source.hpp): never idle; end after the frame that holds the last sample.
+  status next(audio_frame& out) override;
+  void stop() noexcept override;
+  bool live() const noexcept override { return false; }
+  const char* end_reason() const noexcept override;
+  double audio_seconds() const noexcept override;
+  /// samples, dropped_samples (0), xruns (0), nan_samples_zeroed, clipped_samples, padded_frames.
+  void add_stats(nlohmann::json& stats) const override;
+
   const input_counters& counters() const noexcept { return counters_; }
   /// Input length in seconds at the configured rate (known at open).
   double duration_s() const noexcept { return duration_s_; }
@@ -41,7 +41,7 @@ class file_source {
   struct impl;
   std::unique_ptr<impl> impl_;
   input_counters counters_;
-  double duration_s_ = 0, file_rate_ = 0;
+  double duration_s_ = 0, file_rate_ = 0, rate_ = 0;
 };
 
 }  // namespace earshot

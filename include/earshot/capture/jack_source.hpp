@@ -8,12 +8,8 @@
 //   config's jack_ports block), opened with JackNoStartServer. Checks the server's sample rate against the config
 //   (input_error, unless resampling is allowed), optionally connects existing ports to its inputs, and counts
 //   xruns. When the server goes away, server_gone() becomes true and the client is never closed afterwards.
-// - run_jack(): the processing thread (the caller's): cuts frames of frame_samples every hop_samples out of the
-//   ring on the grid of stream positions (JACK frame time; the period is not the hop), resamples when asked, runs
-//   the pipeline and writes frame lines, stats lines (at start, once per second and at the end: captured =
-//   processed + dropped + buffered samples, lost samples, xruns, latency p50/p99 in ms) and an end line. After
-//   dropped or lost samples it resumes at the next grid point and flags that frame as a gap. Hooks (on_frame,
-//   on_stats) let the caller publish each frame, e.g. to the viewer server of --serve. Not real-time code.
+// - jack_frame_source: the frames of a live run, on the processing thread (run/runner.hpp drives it). Not
+//   real-time code.
 // docs/jack.md describes the ports, the pass-through, the stats fields and the latency figure.
 // Only src/capture/jack_*.cpp include <jack/jack.h>; this header does not.
 #pragma once
@@ -27,11 +23,10 @@
 #include <string>
 #include <vector>
 
+#include "earshot/capture/frame_source.hpp"
 #include "earshot/capture/spsc_ring.hpp"
 #include "earshot/config/settings.hpp"
 #include "earshot/dsp/iir_bandpass.hpp"
-#include "earshot/io/json_lines.hpp"
-#include "earshot/pipeline/pipeline.hpp"
 
 namespace earshot {
 
@@ -72,7 +67,7 @@ struct jack_options {
   /// Ports to connect to earshot's inputs, in order: "a:b,c:d" (exact names), or one extended regular expression
   /// matched against the server's output ports (jack_get_ports). Empty: connect nothing.
   std::string connect;
-  bool resample = false;      ///< allow a server rate other than the config's (resampled in run_jack)
+  bool resample = false;      ///< allow a server rate other than the config's (resampled by jack_frame_source)
   double ring_seconds = 1.0;  ///< ring capacity (rounded up to a power of two of samples: 65536 at 48 kHz)
 };
 
@@ -115,32 +110,32 @@ class jack_source {
 /// no server runs.
 std::vector<std::string> list_capture_ports(const std::string& server_name);
 
-struct jack_run_options {
-  bool sector_maps = false;
-  const std::atomic<bool>* stop = nullptr;  ///< set by SIGINT/SIGTERM: finish and return
-  double stats_interval_s = 1.0;
-  /// Test hook: sleep this long after each frame, so the ring overflows.
-  int test_slow_ms = 0;
-  /// Messages for the user (connections made, the client's name); the library does not print.
-  std::function<void(const std::string&)> on_notice;
-  /// Called on the processing thread after each frame line has been written and flushed (and its latency
-  /// taken), e.g. to publish the frame to the network server (apps/earshot/serve.hpp). Never in JACK's thread.
-  std::function<void(const frame_result&, const pipeline&)> on_frame;
-  /// Called with every stats line before it is written; `final` for the run's last one (after the last frame),
-  /// e.g. the network server closes then and adds its drop counters.
-  std::function<void(nlohmann::json& stats, bool final)> on_stats;
-};
+/// The live frame source (frame_source.hpp) over a jack_source: cuts frames of frame_samples every hop_samples
+/// out of the ring on the grid of stream positions (JACK frame time; the period is not the hop; the framer of
+/// capture/hop_framer.hpp), converting the rate (capture/resampler.hpp) when the server's is not the config's.
+/// After dropped or lost samples it resumes at the next grid point and flags that frame as a gap. When stopped,
+/// or when the server goes away, what the ring holds becomes frames and the samples no frame holds yet a last
+/// zero-padded one. Its stats (docs/jack.md): captured = processed + dropped + buffered samples, lost samples,
+/// xruns, latency p50/p99/max in ms (from a period's arrival in the callback to its frame handed to every
+/// output), the server's rate and period, JACK's frame time of stream position 0.
+class jack_frame_source final : public frame_source {
+ public:
+  /// Opens the client (throws like jack_source); `notice` gets messages for the user (client name, connections).
+  jack_frame_source(const settings& s, const jack_options& jo, const std::function<void(const std::string&)>& notice);
+  ~jack_frame_source() override;
 
-struct jack_run_summary {
-  std::int64_t frames = 0;
-  bool server_shutdown = false;
-  bool interrupted = false;
-  nlohmann::json stats;  ///< the last stats line written
-};
+  status next(audio_frame& out) override;
+  void stop() noexcept override;
+  bool live() const noexcept override { return true; }
+  bool started() const noexcept override;
+  const char* end_reason() const noexcept override;
+  double audio_seconds() const noexcept override;
+  void add_stats(nlohmann::json& stats) const override;
+  void frame_done() noexcept override;
 
-/// Runs live until *o.stop or the server goes away, writing every frame line, then a final stats line and an end
-/// line ("reason": "interrupted" or "server_shutdown"). Throws like jack_source's constructor before the first
-/// line, and runtime_failure when the output cannot be written.
-jack_run_summary run_jack(const settings& s, const jack_options& jo, line_writer& out, const jack_run_options& o);
+ private:
+  struct impl;
+  std::unique_ptr<impl> impl_;
+};
 
 }  // namespace earshot

@@ -4,11 +4,12 @@
 // here so every writer (file runs, JACK, the network stream) emits the same lines. Not real-time code.
 #pragma once
 
+#include <cstdint>
 #include <cstdio>
+#include <nlohmann/json.hpp>
 #include <string>
 
-#include <nlohmann/json.hpp>
-
+#include "earshot/core/rounding.hpp"
 #include "earshot/pipeline/pipeline.hpp"
 
 namespace earshot {
@@ -22,6 +23,8 @@ class line_writer {
   line_writer& operator=(const line_writer&) = delete;
   /// Writes one line; throws runtime_failure when the destination fails (disk full, closed pipe).
   void write(const nlohmann::json& line);
+  /// Writes one line already serialised (json_line_text), adding the newline.
+  void write_line(const std::string& text);
   void flush();
   const std::string& path() const noexcept { return path_; }
 
@@ -31,12 +34,14 @@ class line_writer {
   bool owned_, flush_each_;
 };
 
-/// Rounds for output: positions to 0.1 mm, angles to 0.01 degree.
-double round_to(double x, double step) noexcept;
+/// The text of one output line (no newline): compact, invalid UTF-8 replaced.
+std::string json_line_text(const nlohmann::json& line);
 
 /// A point as {"x","y","z","azimuth","elevation","distance"}.
 nlohmann::json point_json(const located_point& p);
 /// The frame line; sector maps only when `maps` is given.
 nlohmann::json frame_json(const frame_result& r, const sector_mapper* maps);
+/// How many frame lines frame_json() has built in this process (a run builds each frame's line once).
+std::uint64_t frame_json_count() noexcept;
 
 }  // namespace earshot

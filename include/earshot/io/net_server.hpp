@@ -9,9 +9,8 @@
 
 #include <cstdint>
 #include <memory>
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "earshot/pipeline/pipeline.hpp"
 
@@ -19,12 +18,12 @@ namespace earshot {
 
 struct net_server_options {
   std::string bind_address = "127.0.0.1";
-  int port = 0;                   ///< 0: any free port (see net_server::port())
-  std::string viewer_dir;         ///< directory with index.html, *.js and node_modules/three
-  std::size_t queue_frames = 64;  ///< per-client queue bound (frames); the oldest is dropped beyond it
-  double drain_timeout_s = 2.0;   ///< at close(), how long clients get to receive what is queued
-  double request_timeout_s = 5.0; ///< a request head not complete by then gets 408 and is closed
-  double reply_timeout_s = 30.0;  ///< a reply (page, /config) the client does not read by then is dropped
+  int port = 0;                    ///< 0: any free port (see net_server::port())
+  std::string viewer_dir;          ///< directory with index.html, *.js and node_modules/three
+  std::size_t queue_frames = 64;   ///< per-client queue bound (frames); the oldest is dropped beyond it
+  double drain_timeout_s = 2.0;    ///< at close(), how long clients get to receive what is queued
+  double request_timeout_s = 5.0;  ///< a request head not complete by then gets 408 and is closed
+  double reply_timeout_s = 30.0;   ///< a reply (page, /config) the client does not read by then is dropped
 };
 
 class net_server {
@@ -57,8 +56,9 @@ class net_server {
 /// The /config object: effective settings (config text), grid points per sphere, radii, microphones (array
 /// frame), sector layout.
 nlohmann::json viewer_config_json(const settings& s, const sphere_grid& grid, const sector_mapper& sectors);
-/// The compact /events object of one frame: energies quantised to 0..255 of the frame's maximum (base64),
-/// the peak, refined, estimate, tracks and the sector maps (0..255, base64).
-std::string viewer_event_json(const frame_result& r, const pipeline& p);
+/// The compact /events object of one frame: its frame line (without sector_maps), the energies of every grid
+/// point quantised to 0..255 of the frame's maximum (base64) and the sector maps (0..255, base64), from `p`'s
+/// state after that frame.
+std::string viewer_event_json(const nlohmann::json& frame_line, const pipeline& p);
 
 }  // namespace earshot

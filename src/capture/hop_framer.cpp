@@ -1,0 +1,87 @@
+// SPDX-License-Identifier: MIT
+#include "earshot/capture/hop_framer.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "earshot/capture/frame_source.hpp"
+
+namespace earshot {
+
+void sanitize_samples(float* p, std::size_t n, input_counters& c) noexcept {
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(p[i])) {
+      p[i] = 0.0f;
+      ++c.nan_zeroed;
+    } else if (std::abs(p[i]) >= 0.999f) {
+      ++c.clipped;
+    }
+  }
+}
+
+hop_framer::hop_framer(int channels, int frame_samples, int hop_samples)
+    : channels_(channels),
+      frame_(frame_samples),
+      hop_(hop_samples),
+      window_(static_cast<std::size_t>(channels) * static_cast<std::size_t>(frame_samples), 0.0f),
+      pointers_(static_cast<std::size_t>(channels), nullptr) {}
+
+float* const* hop_framer::write_pointers() noexcept {
+  for (int c = 0; c < channels_; ++c) pointers_[static_cast<std::size_t>(c)] = channel(c) + have_;
+  return pointers_.data();
+}
+
+void hop_framer::commit(std::size_t n, std::int64_t position, std::int64_t time_us) noexcept {
+  if (n == 0) return;
+  last_time_us_ = time_us;
+  if (position != expected_) {  // a gap: start again at the next grid point
+    for (int c = 0; c < channels_; ++c) std::memmove(channel(c), channel(c) + have_, n * sizeof(float));
+    have_ = 0;
+    fresh_ = 0;
+    gap_pending_ = true;
+    skip_until_ = (position + hop_ - 1) / hop_ * hop_;
+  }
+  expected_ = position + static_cast<std::int64_t>(n);
+  if (position < skip_until_) {  // only with an empty window: drop what comes before the grid point
+    const auto skip =
+        static_cast<std::size_t>(std::min<std::int64_t>(static_cast<std::int64_t>(n), skip_until_ - position));
+    for (int c = 0; c < channels_; ++c) std::memmove(channel(c), channel(c) + skip, (n - skip) * sizeof(float));
+    n -= skip;
+    position += static_cast<std::int64_t>(skip);
+    if (n == 0) return;
+  }
+  if (have_ == 0) window_first_ = position;
+  have_ += static_cast<int>(n);
+  fresh_ += static_cast<int>(n);
+}
+
+std::int64_t hop_framer::emit(audio_frame& f) noexcept {
+  fill(f, false);
+  const int keep = frame_ - hop_;
+  for (int c = 0; c < channels_; ++c)
+    std::memmove(channel(c), channel(c) + hop_, static_cast<std::size_t>(keep) * sizeof(float));
+  have_ = keep;
+  fresh_ = 0;
+  window_first_ += hop_;
+  return last_time_us_;
+}
+
+std::int64_t hop_framer::emit_padded(audio_frame& f) noexcept {
+  for (int c = 0; c < channels_; ++c) std::fill(channel(c) + have_, channel(c) + frame_, 0.0f);
+  fill(f, true);
+  have_ = 0;
+  fresh_ = 0;
+  return last_time_us_;
+}
+
+void hop_framer::fill(audio_frame& f, bool padded) noexcept {
+  std::copy(window_.begin(), window_.end(), f.samples.begin());
+  f.index = window_first_ / hop_;
+  f.first_sample = window_first_;
+  f.padded = padded;
+  f.gap = gap_pending_;
+  gap_pending_ = false;
+}
+
+}  // namespace earshot
