@@ -127,6 +127,8 @@ TEST(viewer_server, frames_stream_whole_and_in_order) {
   EXPECT_EQ(expect, file_lines.rbegin()->first + 1) << "up to the last frame";
   EXPECT_GE(received, static_cast<std::int64_t>(file_lines.size()) - 10) << "connected within the first frames";
   EXPECT_EQ(run.stats()["net_dropped_frames"], 0);
+  // The file and the stream get the same line, built once per frame (the run layer's frame_record).
+  EXPECT_EQ(run.stats()["frame_json_built"], run.stats()["frames"]) << "each frame's line built once";
 }
 
 TEST(viewer_browser, chromium_sees_the_source) {
