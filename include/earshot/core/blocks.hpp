@@ -6,8 +6,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "earshot/core/complex.hpp"
 #include "earshot/core/geometry.hpp"
-#include "earshot/dsp/fft.hpp"
 
 namespace earshot {
 

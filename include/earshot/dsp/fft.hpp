@@ -5,14 +5,13 @@
 // Sizes: a real transform of n samples has n/2 + 1 complex bins.
 #pragma once
 
-#include <complex>
 #include <cstddef>
 #include <memory>
 #include <span>
 
-namespace earshot {
+#include "earshot/core/complex.hpp"
 
-using cfloat = std::complex<float>;
+namespace earshot {
 
 /// Aligned float storage from fftwf_malloc.
 template <typename T>
