@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: MIT
-// Scoring for `earshot eval` and `earshot demo`: parses the truth and the run's JSON Lines, classifies frames as
-// truth-active / truth-silent, and collects direction and distance errors (docs/eval.md).
+// Scoring for `earshot eval` and `earshot demo`: reads the truth and the run's JSON Lines (io/run_reader.hpp),
+// classifies frames as truth-active / truth-silent, and collects direction and distance errors (docs/eval.md).
 #include "earshot/eval/eval.hpp"
 
 #include <algorithm>
@@ -11,36 +11,12 @@
 
 #include "assignment.hpp"
 #include "earshot/core/error.hpp"
+#include "earshot/io/run_reader.hpp"
 
 namespace earshot::eval {
 namespace {
 
 using nlohmann::json;
-
-constexpr std::size_t max_listed_problems = 20;
-
-/// Collects diagnostics for one input and throws them together.
-class problem_list {
- public:
-  explicit problem_list(std::string file) : file_(std::move(file)) {}
-  void add(int line, int column, std::string key_path, std::string value, std::string message) {
-    ++num_;
-    if (problems_.size() < max_listed_problems)
-      problems_.push_back({file_, line, column, std::move(key_path), std::move(value), std::move(message)});
-  }
-  void throw_if_any() {
-    if (num_ == 0) return;
-    if (num_ > problems_.size())
-      problems_.push_back({file_, 0, 0, "", "",
-                           std::to_string(num_ - problems_.size()) + " more problems not listed"});
-    throw input_error(std::move(problems_));
-  }
-
- private:
-  std::string file_;
-  std::vector<diagnostic> problems_;
-  std::size_t num_ = 0;
-};
 
 struct truth_source {
   int id = 0;
@@ -76,264 +52,40 @@ struct truth_data {
   double duration_s = 0;            // 0 when not given
 };
 
-struct frame_line {
-  int line = 0;
-  double t = 0;
-  bool active = false;
-  std::optional<vec3> peak, estimate;
-  std::vector<std::pair<long long, vec3>> tracks;  // id, position
-};
-
-struct run_data {
-  std::vector<frame_line> frames;
-  std::optional<double> hop_s, frame_s, average_n;
-};
-
-std::string key(const std::string& base, std::size_t i) { return base + "[" + std::to_string(i) + "]"; }
-
-bool get_number(const json& obj, const char* name, double& out) {
-  if (!obj.is_object()) return false;
-  const auto it = obj.find(name);
-  if (it == obj.end() || !it->is_number()) return false;
-  out = it->get<double>();
-  return std::isfinite(out);
-}
-
-std::string describe(const json& obj, const char* name) {
-  if (!obj.is_object()) return "";
-  const auto it = obj.find(name);
-  if (it == obj.end()) return "";
-  std::string s = it->dump();
-  if (s.size() > 40) s = s.substr(0, 37) + "...";
-  return s;
-}
-
-truth_data parse_truth(const json& truth, const options& opt) {
-  problem_list problems(opt.truth_name);
+/// The truth as eval uses it: changes sorted, and the edges of every source's active intervals.
+truth_data to_truth_data(const io::truth& t) {
   truth_data out;
-  if (!truth.is_object()) {
-    problems.add(0, 0, "", "", "expected a JSON object with \"sources\"");
-    problems.throw_if_any();
-  }
-  double duration = 0;
-  if (get_number(truth, "duration", duration)) out.duration_s = duration;
-  const auto srcs = truth.find("sources");
-  if (srcs == truth.end() || !srcs->is_array()) {
-    problems.add(0, 0, "sources", describe(truth, "sources"),
-                 srcs == truth.end() ? "missing; expected an array of sources" : "expected an array of sources");
-    problems.throw_if_any();
-  }
-  for (std::size_t si = 0; si < srcs->size(); ++si) {
-    const json& js = (*srcs)[si];
-    const std::string base = key("sources", si);
+  out.duration_s = t.duration_s.value_or(0.0);
+  for (const io::truth_source& s : t.sources) {
     truth_source src;
-    src.id = static_cast<int>(si + 1);
-    if (!js.is_object()) {
-      problems.add(0, 0, base, "", "expected an object with \"positions\", \"changes\" and \"active\"");
-      continue;
-    }
-    if (const auto id = js.find("id"); id != js.end()) {
-      if (id->is_number_integer())
-        src.id = id->get<int>();
-      else
-        problems.add(0, 0, base + ".id", id->dump(), "expected an integer");
-    }
-    // positions
-    const auto pos = js.find("positions");
-    if (pos == js.end() || !pos->is_array() || pos->empty()) {
-      problems.add(0, 0, base + ".positions", describe(js, "positions"),
-                   pos == js.end() ? "missing; expected a non-empty array of {t, x, y, z}"
-                                   : "expected a non-empty array of {t, x, y, z}");
-    } else {
-      for (std::size_t pi = 0; pi < pos->size(); ++pi) {
-        const json& jp = (*pos)[pi];
-        const std::string pk = key(base + ".positions", pi);
-        double t = 0;
-        vec3 p;
-        bool ok = true;
-        for (const char* name : {"t", "x", "y", "z"}) {
-          double v = 0;
-          if (!get_number(jp, name, v)) {
-            problems.add(0, 0, pk + "." + name, describe(jp, name),
-                         std::string(jp.is_object() && jp.contains(name) ? "" : "missing; ") +
-                             "expected a number");
-            ok = false;
-            continue;
-          }
-          if (name[0] == 't') t = v;
-          if (name[0] == 'x') p.x = v;
-          if (name[0] == 'y') p.y = v;
-          if (name[0] == 'z') p.z = v;
-        }
-        if (!ok) continue;
-        if (!src.t.empty() && t < src.t.back()) {
-          problems.add(0, 0, pk + ".t", std::to_string(t), "expected times in increasing order");
-          continue;
-        }
-        src.t.push_back(t);
-        src.p.push_back(p);
-      }
-    }
-    // changes
-    const auto ch = js.find("changes");
-    if (ch == js.end() || !ch->is_array()) {
-      problems.add(0, 0, base + ".changes", describe(js, "changes"),
-                   ch == js.end() ? "missing; expected an array of times (s), possibly empty"
-                                  : "expected an array of times (s), possibly empty");
-    } else {
-      for (std::size_t ci = 0; ci < ch->size(); ++ci) {
-        const json& jc = (*ch)[ci];
-        if (!jc.is_number() || !std::isfinite(jc.get<double>())) {
-          problems.add(0, 0, key(base + ".changes", ci), jc.dump(), "expected a number (s)");
-          continue;
-        }
-        src.changes.push_back(jc.get<double>());
-      }
-      std::sort(src.changes.begin(), src.changes.end());
-    }
-    // active intervals
-    const auto act = js.find("active");
-    if (act == js.end() || !act->is_array()) {
-      problems.add(0, 0, base + ".active", describe(js, "active"),
-                   act == js.end() ? "missing; expected an array of [start, end] intervals (s)"
-                                   : "expected an array of [start, end] intervals (s)");
-    } else {
-      for (std::size_t ai = 0; ai < act->size(); ++ai) {
-        const json& ja = (*act)[ai];
-        if (!ja.is_array() || ja.size() != 2 || !ja[0].is_number() || !ja[1].is_number() ||
-            ja[0].get<double>() > ja[1].get<double>()) {
-          problems.add(0, 0, key(base + ".active", ai), ja.dump(), "expected [start, end] with start <= end (s)");
-          continue;
-        }
-        src.active.emplace_back(ja[0].get<double>(), ja[1].get<double>());
-      }
-    }
-    out.sources.push_back(std::move(src));
-  }
-  problems.throw_if_any();
-  for (const auto& s : out.sources) {
-    out.all_changes.insert(out.all_changes.end(), s.changes.begin(), s.changes.end());
-    for (const auto& iv : s.active) {
+    src.id = static_cast<int>(s.id);
+    src.t = s.t_s;
+    src.p = s.positions_m;
+    src.changes = s.changes_s;
+    std::sort(src.changes.begin(), src.changes.end());
+    src.active = s.active_s;
+    out.all_changes.insert(out.all_changes.end(), src.changes.begin(), src.changes.end());
+    for (const auto& iv : src.active) {
       out.edges.push_back(iv.first);
       out.edges.push_back(iv.second);
     }
+    out.sources.push_back(std::move(src));
   }
   std::sort(out.all_changes.begin(), out.all_changes.end());
   std::sort(out.edges.begin(), out.edges.end());
   return out;
 }
 
-/// A position from a frame line: x, y, z, or else azimuth, elevation (degrees) and distance (m, default 1).
-bool parse_point(const json& j, vec3& out) {
-  if (get_number(j, "x", out.x) && get_number(j, "y", out.y) && get_number(j, "z", out.z)) return true;
-  double az = 0, el = 0, d = 1;
-  if (get_number(j, "azimuth", az) && get_number(j, "elevation", el)) {
-    if (j.contains("distance") && !get_number(j, "distance", d)) return false;
-    out = from_spherical_deg(az, el, d);
-    return true;
-  }
-  return false;
+truth_data parse_truth(const json& truth, const options& opt) {
+  io::problem_list problems(opt.truth_name);
+  const io::truth t = io::read_truth(truth, problems);
+  problems.throw_if_any();
+  return to_truth_data(t);
 }
 
-std::string snippet(const std::string& s) {
-  return s.size() > 40 ? s.substr(0, 37) + "..." : s;
-}
-
-/// The part of a nlohmann parse error after its own "line L, column C: " prefix (the line there is always 1).
-std::string parse_reason(const std::string& what) {
-  const auto col = what.find("column ");
-  if (col != std::string::npos) {
-    const auto colon = what.find(": ", col);
-    if (colon != std::string::npos) return what.substr(colon + 2);
-  }
-  return what;
-}
-
-run_data parse_run(std::istream& in, const options& opt) {
-  problem_list problems(opt.estimates_name);
-  run_data run;
-  std::string text;
-  int line_no = 0;
-  while (std::getline(in, text)) {
-    ++line_no;
-    if (!text.empty() && text.back() == '\r') text.pop_back();
-    if (text.find_first_not_of(" \t") == std::string::npos) continue;
-    json j;
-    try {
-      j = json::parse(text);
-    } catch (const json::parse_error& e) {
-      problems.add(line_no, static_cast<int>(e.byte), "", snippet(text),
-                   "not valid JSON (" + parse_reason(e.what()) + "); expected one JSON object per line");
-      continue;
-    }
-    if (!j.is_object() || !j.contains("type") || !j["type"].is_string()) {
-      problems.add(line_no, 0, "", snippet(text), "expected a JSON object with a string \"type\"");
-      continue;
-    }
-    const std::string type = j["type"].get<std::string>();
-    if (type == "end") {
-      auto field = [&](const char* name, std::optional<double>& out, bool zero_ok) {
-        const auto it = j.find(name);
-        if (it == j.end() || it->is_null()) return;
-        if (!it->is_number() || !(it->get<double>() > 0 || (zero_ok && it->get<double>() == 0))) {
-          problems.add(line_no, 0, name, it->dump(), zero_ok ? "expected a number >= 0" : "expected a positive number");
-          return;
-        }
-        out = it->get<double>();
-      };
-      field("hop_s", run.hop_s, false);
-      field("frame_s", run.frame_s, false);
-      field("average_n", run.average_n, true);
-      continue;
-    }
-    if (type != "frame") continue;
-    frame_line f;
-    f.line = line_no;
-    bool ok = true;
-    if (!get_number(j, "t", f.t)) {
-      problems.add(line_no, 0, "t", describe(j, "t"), "expected \"t\": the frame centre in seconds (number)");
-      ok = false;
-    }
-    const auto act = j.find("active");
-    if (act == j.end() || !act->is_boolean()) {
-      problems.add(line_no, 0, "active", describe(j, "active"), "expected \"active\": true or false");
-      ok = false;
-    } else {
-      f.active = act->get<bool>();
-    }
-    for (const char* name : {"peak", "estimate"}) {
-      const auto it = j.find(name);
-      if (it == j.end() || it->is_null()) continue;
-      vec3 p;
-      if (!parse_point(*it, p)) {
-        problems.add(line_no, 0, name, snippet(it->dump()),
-                     "expected null or an object with numbers x, y, z (or azimuth, elevation, distance)");
-        ok = false;
-        continue;
-      }
-      (name[0] == 'p' ? f.peak : f.estimate) = p;
-    }
-    if (const auto tr = j.find("tracks"); tr != j.end() && !tr->is_null()) {
-      if (!tr->is_array()) {
-        problems.add(line_no, 0, "tracks", snippet(tr->dump()), "expected an array of tracks");
-        ok = false;
-      } else {
-        for (std::size_t i = 0; i < tr->size(); ++i) {
-          const json& jt = (*tr)[i];
-          vec3 p;
-          const auto id = jt.is_object() ? jt.find("id") : jt.end();
-          if (!jt.is_object() || id == jt.end() || !id->is_number_integer() || !parse_point(jt, p)) {
-            problems.add(line_no, 0, key("tracks", i), snippet(jt.dump()),
-                         "expected an object with an integer id and numbers x, y, z (or azimuth, elevation)");
-            ok = false;
-            continue;
-          }
-          f.tracks.emplace_back(id->get<long long>(), p);
-        }
-      }
-    }
-    if (ok) run.frames.push_back(f);
-  }
+io::run_output parse_run(std::istream& in, const options& opt) {
+  io::problem_list problems(opt.estimates_name);
+  io::run_output run = io::read_run(in, problems);
   problems.throw_if_any();
   return run;
 }
@@ -374,28 +126,31 @@ metric make_metric(const options& opt, const char* name) {
 
 const char* metric_name(const metric& m) {
   switch (m.kind) {
-    case metric_kind::azimuth: return "azimuth";
-    case metric_kind::axis: return "axis";
-    case metric_kind::angle: break;
+    case metric_kind::azimuth:
+      return "azimuth";
+    case metric_kind::axis:
+      return "axis";
+    case metric_kind::angle:
+      break;
   }
   return "angle";
 }
 
 struct windows {
-  double peak_s = 0.1;            // window length centred on t
+  double peak_s = 0.1;             // window length centred on t
   double estimate_settle_s = 1.0;  // after a change
 };
 
-windows effective_windows(const run_data& run, const options& opt) {
+windows effective_windows(const io::run_output& run, const options& opt) {
   windows w;
   if (opt.peak_settle_s >= 0)
     w.peak_s = opt.peak_settle_s;
-  else if (run.frame_s)
-    w.peak_s = *run.frame_s;
+  else if (run.end.frame_s)
+    w.peak_s = *run.end.frame_s;
   if (opt.estimate_settle_s >= 0)
     w.estimate_settle_s = opt.estimate_settle_s;
-  else if (run.average_n && run.hop_s)
-    w.estimate_settle_s = *run.average_n * *run.hop_s + (run.frame_s ? *run.frame_s / 2 : 0.0);
+  else if (run.end.average_n && run.end.hop_s)
+    w.estimate_settle_s = *run.end.average_n * *run.end.hop_s + (run.end.frame_s ? *run.end.frame_s / 2 : 0.0);
   return w;
 }
 
@@ -493,7 +248,7 @@ match best_match(const Sources& sources, vec3 est, double t, const metric& m) {
 }
 
 /// Scores the frame lines' tracks against the truth sources (eval.hpp track_report, docs/eval.md "Tracks").
-track_report score_tracks(const truth_data& td, const run_data& run, const options& opt, const windows& w,
+track_report score_tracks(const truth_data& td, const io::run_output& run, const options& opt, const windows& w,
                           const metric& m) {
   track_report out;
   out.ospa_cutoff_deg = opt.ospa_cutoff_deg;
@@ -509,19 +264,19 @@ track_report score_tracks(const truth_data& td, const run_data& run, const optio
   std::vector<std::size_t> active;
   std::vector<vec3> truth_at;
   std::vector<std::vector<double>> cost, dist;
-  for (const frame_line& f : run.frames) {
-    for (const auto& [id, p] : f.tracks) all_ids.insert(id);
+  for (const io::frame_line& f : run.frames) {
+    for (const io::track_point& tr : f.tracks) all_ids.insert(tr.id);
     if (!f.tracks.empty()) ++out.frames_with_tracks;
     active.clear();
     truth_at.clear();
     for (std::size_t s = 0; s < num_sources; ++s)
-      if (td.sources[s].active_at(f.t)) {
+      if (td.sources[s].active_at(f.t_s)) {
         active.push_back(s);
-        truth_at.push_back(td.sources[s].position_at(f.t));
+        truth_at.push_back(td.sources[s].position_at(f.t_s));
       }
-    if (active.empty() && !any_in_open(td.edges, f.t - opt.silence_margin_s, f.t + opt.silence_margin_s)) {
+    if (active.empty() && !any_in_open(td.edges, f.t_s - opt.silence_margin_s, f.t_s + opt.silence_margin_s)) {
       ++silent_frames;
-      for (const auto& [id, p] : f.tracks) silent_ids.insert(id);
+      for (const io::track_point& tr : f.tracks) silent_ids.insert(tr.id);
     }
     // Errors between the active sources (rows) and the tracks (columns).
     const std::size_t nt = f.tracks.size();
@@ -529,7 +284,7 @@ track_report score_tracks(const truth_data& td, const run_data& run, const optio
     cost.assign(active.size(), std::vector<double>(nt, std::numeric_limits<double>::infinity()));
     for (std::size_t a = 0; a < active.size(); ++a)
       for (std::size_t k = 0; k < nt; ++k) {
-        dist[a][k] = m(f.tracks[k].second, truth_at[a]);
+        dist[a][k] = m(f.tracks[k].at.p, truth_at[a]);
         if (dist[a][k] <= opt.track_gate_deg) cost[a][k] = dist[a][k];
       }
     ospa_sum += detail::ospa(dist, active.size(), nt, opt.ospa_cutoff_deg, opt.ospa_order);
@@ -544,7 +299,7 @@ track_report score_tracks(const truth_data& td, const run_data& run, const optio
       const auto& last = last_id[active[a]];
       if (!last) continue;
       for (std::size_t k = 0; k < nt; ++k)
-        if (!taken[k] && f.tracks[k].first == *last && std::isfinite(cost[a][k])) {
+        if (!taken[k] && f.tracks[k].id == *last && std::isfinite(cost[a][k])) {
           assign[a] = static_cast<int>(k);
           taken[k] = 1;
         }
@@ -564,11 +319,11 @@ track_report score_tracks(const truth_data& td, const run_data& run, const optio
     for (std::size_t a = 0; a < active.size(); ++a) {
       const std::size_t s = active[a];
       track_source_score& sc = out.sources[s];
-      const bool settling = any_in(td.sources[s].changes, f.t - w.peak_s / 2, f.t + w.peak_s / 2) ||
-                            any_in_open(td.sources[s].changes, f.t - opt.track_settle_s, f.t);
+      const bool settling = any_in(td.sources[s].changes, f.t_s - w.peak_s / 2, f.t_s + w.peak_s / 2) ||
+                            any_in_open(td.sources[s].changes, f.t_s - opt.track_settle_s, f.t_s);
       if (!settling) ++sc.active_frames;
       if (assign[a] < 0) continue;
-      const long long id = f.tracks[static_cast<std::size_t>(assign[a])].first;
+      const long long id = f.tracks[static_cast<std::size_t>(assign[a])].id;
       assigned_ids.insert(id);
       if (std::find(sc.track_ids.begin(), sc.track_ids.end(), id) == sc.track_ids.end()) sc.track_ids.push_back(id);
       if (last_id[s] && *last_id[s] != id) ++sc.id_switches;
@@ -592,10 +347,10 @@ track_report score_tracks(const truth_data& td, const run_data& run, const optio
   for (long long id : silent_ids)
     if (assigned_ids.count(id) == 0) ++out.false_tracks;
   // The hop: from the end line, else the median spacing of the frames.
-  double hop = run.hop_s.value_or(0.0);
+  double hop = run.end.hop_s.value_or(0.0);
   if (hop <= 0 && run.frames.size() > 1) {
     std::vector<double> d;
-    for (std::size_t i = 1; i < run.frames.size(); ++i) d.push_back(run.frames[i].t - run.frames[i - 1].t);
+    for (std::size_t i = 1; i < run.frames.size(); ++i) d.push_back(run.frames[i].t_s - run.frames[i - 1].t_s);
     hop = median(d);
   }
   out.silent_minutes = static_cast<double>(silent_frames) * std::max(hop, 0.0) / 60.0;
@@ -609,7 +364,7 @@ track_report score_tracks(const truth_data& td, const run_data& run, const optio
 report evaluate(const nlohmann::json& truth, std::istream& estimates_jsonl, const options& opt) {
   const metric m = make_metric(opt, "eval options");
   const truth_data td = parse_truth(truth, opt);
-  const run_data run = parse_run(estimates_jsonl, opt);
+  const io::run_output run = parse_run(estimates_jsonl, opt);
   const windows w = effective_windows(run, opt);
 
   report r;
@@ -620,12 +375,12 @@ report evaluate(const nlohmann::json& truth, std::istream& estimates_jsonl, cons
   std::size_t detected = 0, false_active = 0;
   sample_set peak, estimate;
   std::vector<const truth_source*> active;
-  for (const frame_line& f : run.frames) {
+  for (const io::frame_line& f : run.frames) {
     active.clear();
     for (const auto& s : td.sources)
-      if (s.active_at(f.t)) active.push_back(&s);
+      if (s.active_at(f.t_s)) active.push_back(&s);
     if (active.empty()) {
-      if (!any_in_open(td.edges, f.t - opt.silence_margin_s, f.t + opt.silence_margin_s)) {
+      if (!any_in_open(td.edges, f.t_s - opt.silence_margin_s, f.t_s + opt.silence_margin_s)) {
         ++r.truth_silent_frames;
         if (f.active) ++false_active;
       }
@@ -634,21 +389,21 @@ report evaluate(const nlohmann::json& truth, std::istream& estimates_jsonl, cons
     ++r.truth_active_frames;
     if (!f.active) continue;
     ++detected;
-    const settle_state st = settled_out(td.all_changes, f.t, w);
+    const settle_state st = settled_out(td.all_changes, f.t_s, w);
     if (f.peak) {
       if (st.peak) {
         ++peak.settle_skipped;
       } else {
-        const match b = best_match(active, *f.peak, f.t, m);
-        peak.add(*f.peak, b.truth, b.err, opt.radii_m);
+        const match b = best_match(active, f.peak->p, f.t_s, m);
+        peak.add(f.peak->p, b.truth, b.err, opt.radii_m);
       }
     }
     if (f.estimate) {
       if (st.estimate) {
         ++estimate.settle_skipped;
       } else {
-        const match b = best_match(active, *f.estimate, f.t, m);
-        estimate.add(*f.estimate, b.truth, b.err, opt.radii_m);
+        const match b = best_match(active, f.estimate->p, f.t_s, m);
+        estimate.add(f.estimate->p, b.truth, b.err, opt.radii_m);
       }
     }
   }
@@ -665,7 +420,7 @@ report evaluate(const nlohmann::json& truth, std::istream& estimates_jsonl, cons
 std::vector<position_row> per_position(const nlohmann::json& truth, std::istream& jsonl, const options& opt) {
   const metric m = make_metric(opt, "eval options");
   const truth_data td = parse_truth(truth, opt);
-  const run_data run = parse_run(jsonl, opt);
+  const io::run_output run = parse_run(jsonl, opt);
   const windows w = effective_windows(run, opt);
   if (td.sources.empty())
     throw input_error(diagnostic{opt.truth_name, 0, 0, "sources", "", "expected at least one source"});
@@ -679,7 +434,7 @@ std::vector<position_row> per_position(const nlohmann::json& truth, std::istream
 
   const double t_begin = std::min(0.0, src->t.front());
   double t_end = std::max(src->t.back(), td.duration_s);
-  if (!run.frames.empty()) t_end = std::max(t_end, run.frames.back().t);
+  if (!run.frames.empty()) t_end = std::max(t_end, run.frames.back().t_s);
   std::vector<double> bounds{t_begin};
   for (double c : src->changes)
     if (c > bounds.back() && c < t_end) bounds.push_back(c);
@@ -688,23 +443,23 @@ std::vector<position_row> per_position(const nlohmann::json& truth, std::istream
   const std::size_t num_segments = bounds.size() - 1;
   std::vector<sample_set> peaks(num_segments), estimates(num_segments);
   const std::vector<const truth_source*> only{src};
-  for (const frame_line& f : run.frames) {
-    if (!f.active || !src->active_at(f.t)) continue;
-    auto it = std::upper_bound(bounds.begin(), bounds.end(), f.t);
+  for (const io::frame_line& f : run.frames) {
+    if (!f.active || !src->active_at(f.t_s)) continue;
+    auto it = std::upper_bound(bounds.begin(), bounds.end(), f.t_s);
     if (it == bounds.begin()) continue;
     std::size_t seg = static_cast<std::size_t>(it - bounds.begin()) - 1;
     if (seg >= num_segments) {
-      if (f.t > t_end) continue;
+      if (f.t_s > t_end) continue;
       seg = num_segments - 1;  // t == t_end belongs to the last segment
     }
-    const settle_state st = settled_out(td.all_changes, f.t, w);
+    const settle_state st = settled_out(td.all_changes, f.t_s, w);
     if (f.peak && !st.peak) {
-      const match b = best_match(only, *f.peak, f.t, m);
-      peaks[seg].add(*f.peak, b.truth, b.err, {});
+      const match b = best_match(only, f.peak->p, f.t_s, m);
+      peaks[seg].add(f.peak->p, b.truth, b.err, {});
     }
     if (f.estimate && !st.estimate) {
-      const match b = best_match(only, *f.estimate, f.t, m);
-      estimates[seg].add(*f.estimate, b.truth, b.err, {});
+      const match b = best_match(only, f.estimate->p, f.t_s, m);
+      estimates[seg].add(f.estimate->p, b.truth, b.err, {});
     }
   }
 
