@@ -22,6 +22,7 @@
 #include "earshot/core/error.hpp"
 #include "earshot/core/geometry.hpp"
 #include "earshot/io/json_lines.hpp"
+#include "earshot/io/run_reader.hpp"
 
 namespace earshot::plot {
 
@@ -30,316 +31,62 @@ namespace {
 namespace fs = std::filesystem;
 using json = nlohmann::json;
 
-constexpr std::size_t max_listed_problems = 20;
-
-// Collects the problems of one file; at most max_listed_problems are kept, the rest counted.
-class problems {
- public:
-  explicit problems(std::string file) : file_(std::move(file)) {}
-  void add(int line, int column, std::string key, const json* value, std::string message) {
-    if (list_.size() >= max_listed_problems) {
-      ++more_;
-      return;
-    }
-    std::string v;
-    if (value) {
-      v = value->dump(-1, ' ', false, json::error_handler_t::replace);
-      if (v.size() > 60) v = v.substr(0, 57) + "...";
-    }
-    list_.push_back(diagnostic{file_, line, column, std::move(key), std::move(v), std::move(message)});
-  }
-  // The value as written (a line's text), not JSON-quoted.
-  void add_text(int line, int column, std::string text, std::string message) {
-    if (text.size() > 40) text = text.substr(0, 37) + "...";
-    if (list_.size() >= max_listed_problems) {
-      ++more_;
-      return;
-    }
-    list_.push_back(diagnostic{file_, line, column, "", std::move(text), std::move(message)});
-  }
-  bool empty() const { return list_.empty(); }
-  void throw_if_any() {
-    if (list_.empty()) return;
-    if (more_ > 0)
-      list_.push_back(diagnostic{file_, 0, 0, "", "", "and " + std::to_string(more_) + " more problems"});
-    throw input_error(std::move(list_));
-  }
-
- private:
-  std::string file_;
-  std::vector<diagnostic> list_;
-  std::size_t more_ = 0;
-};
-
-bool finite_number(const json& v) { return v.is_number() && std::isfinite(v.get<double>()); }
-
-// obj[key] as a finite number; records a problem and returns false otherwise.
-bool number_at(const json& obj, const char* key, const std::string& path, int line, problems& p, double& out,
-               bool required = true) {
-  const auto it = obj.find(key);
-  if (it == obj.end()) {
-    if (required) p.add(line, 0, path + key, nullptr, "missing; expected a finite number");
-    return false;
-  }
-  if (!finite_number(*it)) {
-    p.add(line, 0, path + key, &*it, "expected a finite number");
-    return false;
-  }
-  out = it->get<double>();
-  return true;
-}
-
-struct point {
-  double x = 0, y = 0, z = 0, azimuth = 0, elevation = 0, distance = 0;
-};
-
-// A position object {x, y, z[, azimuth, elevation, distance]}; the angles are computed when absent.
-bool point_at(const json& obj, const std::string& path, int line, problems& p, point& out) {
-  bool ok = number_at(obj, "x", path, line, p, out.x);
-  ok = number_at(obj, "y", path, line, p, out.y) && ok;
-  ok = number_at(obj, "z", path, line, p, out.z) && ok;
-  if (!ok) return false;
-  const vec3 v{out.x, out.y, out.z};
-  out.azimuth = azimuth_deg(v);
-  out.elevation = elevation_deg(v);
-  out.distance = norm(v);
-  // Written values win (they are the run's own); each must be a number when present.
-  if (obj.contains("azimuth")) ok = number_at(obj, "azimuth", path, line, p, out.azimuth) && ok;
-  if (obj.contains("elevation")) ok = number_at(obj, "elevation", path, line, p, out.elevation) && ok;
-  if (obj.contains("distance")) ok = number_at(obj, "distance", path, line, p, out.distance) && ok;
-  return ok;
-}
-
 double r4(double v) { return round_to(v, 1e-4); }
 double r2(double v) { return round_to(v, 1e-2); }
 
 struct series {
   json t = json::array(), x = json::array(), y = json::array(), z = json::array(), azimuth = json::array(),
        elevation = json::array(), distance = json::array();
-  void push(double time, const point& q) {
+  void push(double time, vec3 p, double azimuth_deg, double elevation_deg, double distance_m) {
     t.push_back(r4(time));
-    x.push_back(r4(q.x));
-    y.push_back(r4(q.y));
-    z.push_back(r4(q.z));
-    azimuth.push_back(r2(q.azimuth));
-    elevation.push_back(r2(q.elevation));
-    distance.push_back(r4(q.distance));
+    x.push_back(r4(p.x));
+    y.push_back(r4(p.y));
+    z.push_back(r4(p.z));
+    azimuth.push_back(r2(azimuth_deg));
+    elevation.push_back(r2(elevation_deg));
+    distance.push_back(r4(distance_m));
   }
+  void push(double time, const io::point& q) { push(time, q.p, q.azimuth_deg, q.elevation_deg, q.distance_m); }
   json to_json() const {
-    return {{"t", t}, {"x", x}, {"y", y}, {"z", z}, {"azimuth", azimuth}, {"elevation", elevation},
-            {"distance", distance}};
+    return {
+        {"t", t}, {"x", x}, {"y", y}, {"z", z}, {"azimuth", azimuth}, {"elevation", elevation}, {"distance", distance}};
   }
 };
 
-// Line and column (1-based) of a byte offset in a text.
-std::pair<int, int> line_column(const std::string& text, std::size_t byte) {
-  int line = 1, col = 1;
-  for (std::size_t i = 0; i < std::min(byte, text.size()); ++i) {
-    if (text[i] == '\n') {
-      ++line;
-      col = 1;
-    } else {
-      ++col;
-    }
-  }
-  return {line, col};
-}
-
-// nlohmann's parse message without its "[json.exception...] parse error at line 1, column 5: " prefix.
-std::string parse_message(const json::parse_error& e) {
-  std::string m = e.what();
-  const std::size_t k = m.find(": ", m.find("parse error"));
-  return k == std::string::npos ? m : m.substr(k + 2);
-}
-
-std::string read_whole(const std::string& path, const char* what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in || fs::is_directory(path))
-    throw input_error(diagnostic{path, 0, 0, "", "", std::string("cannot open the ") + what + " (missing or unreadable)"});
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-void load_run(const std::string& path, json& out) {
-  const std::string text = read_whole(path, "run output");
-  problems p(path);
+// The page's run fields (plot.hpp load_report_data).
+void run_json(const std::string& path, const io::run_output& run, json& out) {
   series est;
   json energy = json::array(), est_frame = json::array();
-  std::map<std::int64_t, series> tracks;
-  json maps_t = json::array();
-  std::vector<json> maps_q8;  // per layer: [frame][sector]
-  json heights = json::array();
+  std::map<long long, series> tracks;
+  json maps_t = json::array(), heights = json::array(), q8 = json::array();  // q8: [layer][frame][sector]
   std::size_t num_sectors = 0, num_fields = 0;
-  int maps_first_line = 0;
-  std::int64_t frames = 0;
-  double hop_s = 0;
-  std::istringstream in(text);
-  std::string raw;
-  int line = 0;
-  while (std::getline(in, raw)) {
-    ++line;
-    if (raw.find_first_not_of(" \t\r") == std::string::npos) continue;
-    json j;
-    try {
-      j = json::parse(raw);
-    } catch (const json::parse_error& e) {
-      p.add_text(line, static_cast<int>(e.byte), raw,
-                 "not valid JSON (" + parse_message(e) + "); expected one JSON object per line");
-      continue;
-    } catch (const json::exception& e) {  // a number too large for a double
-      std::string m = e.what();
-      m = m.substr(m.find(']') == std::string::npos ? 0 : m.find(']') + 2);
-      p.add_text(line, 0, raw, "unusable JSON (" + m + "); expected finite numbers");
-      continue;
+  for (std::size_t i = 0; i < run.frames.size(); ++i) {
+    const io::frame_line& f = run.frames[i];
+    if (f.estimate) {
+      est.push(f.t_s, *f.estimate);
+      energy.push_back(f.peak && f.peak->energy ? json(round_to(*f.peak->energy, 1e-4)) : json(nullptr));
+      est_frame.push_back(f.frame.value_or(static_cast<std::int64_t>(i)));
     }
-    if (!j.is_object()) {
-      p.add(line, 0, "", &j, "expected a JSON object with a \"type\"");
-      continue;
-    }
-    const auto type = j.find("type");
-    if (type == j.end() || !type->is_string()) {
-      p.add(line, 0, "type", type == j.end() ? nullptr : &*type, type == j.end() ? "missing; expected a string"
-                                                                                  : "expected a string");
-      continue;
-    }
-    if (*type == "end") {
-      if (const auto h = j.find("hop_s"); h != j.end() && finite_number(*h)) hop_s = h->get<double>();
-      continue;
-    }
-    if (*type != "frame") continue;
-    ++frames;
-    double t = 0;
-    if (!number_at(j, "t", "", line, p, t)) continue;
-    std::int64_t frame_index = frames - 1;
-    if (const auto f = j.find("frame"); f != j.end()) {
-      if (!f->is_number_integer()) p.add(line, 0, "frame", &*f, "expected a whole number (the hop index)");
-      else frame_index = f->get<std::int64_t>();
-    }
-    // estimate: null (skipped) or a position
-    if (const auto e = j.find("estimate"); e != j.end() && !e->is_null()) {
-      point q;
-      if (!e->is_object()) {
-        p.add(line, 0, "estimate", &*e, "expected an object with x, y, z, or null");
-      } else if (point_at(*e, "estimate.", line, p, q)) {
-        double en = 0;
-        bool have_energy = false;
-        if (const auto pk = j.find("peak"); pk != j.end() && !pk->is_null()) {
-          if (!pk->is_object()) p.add(line, 0, "peak", &*pk, "expected an object or null");
-          else have_energy = number_at(*pk, "energy", "peak.", line, p, en, false);
-          if (pk->is_object() && pk->contains("energy") && !have_energy) continue;
-        }
-        est.push(t, q);
-        energy.push_back(have_energy ? json(round_to(en, 1e-4)) : json(nullptr));
-        est_frame.push_back(frame_index);
+    for (const io::track_point& tr : f.tracks) tracks[tr.id].push(f.t_s, tr.at);
+    if (f.sector_maps.empty()) continue;
+    if (q8.empty()) {  // the reader checked that every line has this shape
+      num_sectors = f.sector_maps[0].values.size();
+      num_fields = f.sector_maps[0].values[0].size();
+      for (const io::sector_layer& l : f.sector_maps) {
+        heights.push_back(round_to(l.height_m, 1e-4));
+        q8.push_back(json::array());
       }
     }
-    // tracks: [{id, x, y, z, ...}]
-    if (const auto tr = j.find("tracks"); tr != j.end() && !tr->is_null()) {
-      if (!tr->is_array()) {
-        p.add(line, 0, "tracks", &*tr, "expected an array of tracks");
-      } else {
-        for (std::size_t k = 0; k < tr->size(); ++k) {
-          const json& a = (*tr)[k];
-          const std::string kp = "tracks[" + std::to_string(k) + "].";
-          if (!a.is_object()) {
-            p.add(line, 0, kp.substr(0, kp.size() - 1), &a, "expected an object with id, x, y, z");
-            continue;
-          }
-          const auto id = a.find("id");
-          if (id == a.end() || !id->is_number_integer()) {
-            p.add(line, 0, kp + "id", id == a.end() ? nullptr : &*id, "expected a whole number");
-            continue;
-          }
-          point q;
-          if (point_at(a, kp, line, p, q)) tracks[id->get<std::int64_t>()].push(t, q);
-        }
+    maps_t.push_back(r4(f.t_s));
+    for (std::size_t l = 0; l < f.sector_maps.size(); ++l) {
+      json row = json::array();
+      for (const std::vector<double>& cells : f.sector_maps[l].values) {
+        const double mx = std::max(0.0, *std::max_element(cells.begin(), cells.end()));
+        row.push_back(static_cast<int>(std::lround(std::clamp(mx, 0.0, 1.0) * 255.0)));
       }
-    }
-    // sector_maps: [{height, values: [[per field] per sector]}], the same shape on every line
-    if (const auto sm = j.find("sector_maps"); sm != j.end() && !sm->is_null()) {
-      if (!sm->is_array() || sm->empty()) {
-        p.add(line, 0, "sector_maps", &*sm, "expected a non-empty array of height layers");
-        continue;
-      }
-      const bool first = maps_first_line == 0;
-      if (!first && sm->size() != maps_q8.size()) {
-        p.add(line, 0, "sector_maps", nullptr,
-              "has " + std::to_string(sm->size()) + " layers; expected " + std::to_string(maps_q8.size()) +
-                  " as on line " + std::to_string(maps_first_line));
-        continue;
-      }
-      std::vector<json> row(sm->size());
-      bool ok = true;
-      for (std::size_t l = 0; l < sm->size() && ok; ++l) {
-        const json& layer = (*sm)[l];
-        const std::string lp = "sector_maps[" + std::to_string(l) + "].";
-        double h = 0;
-        if (!layer.is_object()) {
-          p.add(line, 0, lp.substr(0, lp.size() - 1), &layer, "expected an object {height, values}");
-          ok = false;
-          break;
-        }
-        if (!number_at(layer, "height", lp, line, p, h)) {
-          ok = false;
-          break;
-        }
-        const auto vals = layer.find("values");
-        if (vals == layer.end() || !vals->is_array() || vals->empty()) {
-          p.add(line, 0, lp + "values", vals == layer.end() ? nullptr : &*vals,
-                "expected an array of sectors, each an array of distance-field values");
-          ok = false;
-          break;
-        }
-        if (first && l == 0) num_sectors = vals->size();
-        if (vals->size() != num_sectors) {
-          p.add(line, 0, lp + "values", nullptr,
-                "has " + std::to_string(vals->size()) + " sectors; expected " + std::to_string(num_sectors) +
-                    (first ? " as in layer 0" : " as on line " + std::to_string(maps_first_line)));
-          ok = false;
-          break;
-        }
-        row[l] = json::array();
-        for (std::size_t s = 0; s < vals->size() && ok; ++s) {
-          const json& cells = (*vals)[s];
-          const std::string sp = lp + "values[" + std::to_string(s) + "]";
-          if (!cells.is_array() || cells.empty()) {
-            p.add(line, 0, sp, &cells, "expected an array of distance-field values");
-            ok = false;
-            break;
-          }
-          if (first && l == 0 && s == 0) num_fields = cells.size();
-          if (cells.size() != num_fields) {
-            p.add(line, 0, sp, nullptr,
-                  "has " + std::to_string(cells.size()) + " distance fields; expected " + std::to_string(num_fields));
-            ok = false;
-            break;
-          }
-          double mx = 0;
-          for (std::size_t f = 0; f < cells.size(); ++f) {
-            if (!finite_number(cells[f]) || cells[f].get<double>() < -1e-6 || cells[f].get<double>() > 1 + 1e-6) {
-              p.add(line, 0, sp + "[" + std::to_string(f) + "]", &cells[f], "expected a number in [0, 1]");
-              ok = false;
-              break;
-            }
-            mx = std::max(mx, cells[f].get<double>());
-          }
-          row[l].push_back(static_cast<int>(std::lround(std::clamp(mx, 0.0, 1.0) * 255.0)));
-        }
-        if (ok && first) heights.push_back(round_to(h, 1e-4));
-      }
-      if (!ok) continue;
-      if (first) {
-        maps_first_line = line;
-        maps_q8.assign(row.size(), json::array());
-      }
-      maps_t.push_back(r4(t));
-      for (std::size_t l = 0; l < row.size(); ++l) maps_q8[l].push_back(std::move(row[l]));
+      q8[l].push_back(std::move(row));
     }
   }
-  if (frames == 0 && p.empty())
-    p.add(0, 0, "", nullptr, "holds no frame lines; expected the JSON Lines output of earshot run");
-  p.throw_if_any();
   json e = est.to_json();
   e["energy"] = std::move(energy);
   e["frame"] = std::move(est_frame);
@@ -350,136 +97,65 @@ void load_run(const std::string& path, json& out) {
     tr.push_back(std::move(o));
   }
   out["run"] = path;
-  out["frames"] = frames;
-  out["hop_s"] = hop_s;
+  out["frames"] = run.frames.size();
+  out["hop_s"] = run.end.hop_s.value_or(0.0);
   out["estimate"] = std::move(e);
   out["tracks"] = std::move(tr);
-  if (maps_first_line == 0) {
+  if (q8.empty())
     out["sector_maps"] = nullptr;
-  } else {
-    json q = json::array();
-    for (auto& l : maps_q8) q.push_back(std::move(l));
-    out["sector_maps"] = {{"heights", heights},     {"num_sectors", num_sectors}, {"num_fields", num_fields},
-                          {"t", std::move(maps_t)}, {"q8", std::move(q)}};
-  }
+  else
+    out["sector_maps"] = {{"heights", std::move(heights)},
+                          {"num_sectors", num_sectors},
+                          {"num_fields", num_fields},
+                          {"t", std::move(maps_t)},
+                          {"q8", std::move(q8)}};
 }
 
-json load_truth(const std::string& path) {
-  const std::string text = read_whole(path, "truth file");
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    const auto [l, c] = line_column(text, e.byte > 0 ? e.byte - 1 : 0);
-    throw input_error(diagnostic{path, l, c, "", "", "not valid JSON (" + parse_message(e) +
-                                                         "); expected the truth JSON written by earshot simulate"});
-  }
-  problems p(path);
+// The page's truth: positions with their angles, and the microphones.
+json truth_json(const io::truth& t) {
   json sources = json::array();
-  const auto src = j.is_object() ? j.find("sources") : j.end();
-  if (!j.is_object()) {
-    p.add(0, 0, "", nullptr, "expected a JSON object (the truth written by earshot simulate --truth)");
-  } else if (src == j.end() || !src->is_array()) {
-    p.add(0, 0, "sources", src == j.end() ? nullptr : &*src, src == j.end() ? "missing; expected an array of sources"
-                                                                              : "expected an array of sources");
-  } else {
-    for (std::size_t i = 0; i < src->size(); ++i) {
-      const json& s = (*src)[i];
-      const std::string sp = "sources[" + std::to_string(i) + "]";
-      if (!s.is_object()) {
-        p.add(0, 0, sp, &s, "expected an object with positions");
-        continue;
-      }
-      std::int64_t id = static_cast<std::int64_t>(i) + 1;
-      if (const auto it = s.find("id"); it != s.end()) {
-        if (!it->is_number_integer()) p.add(0, 0, sp + ".id", &*it, "expected a whole number");
-        else id = it->get<std::int64_t>();
-      }
-      const auto pos = s.find("positions");
-      if (pos == s.end() || !pos->is_array() || pos->empty()) {
-        p.add(0, 0, sp + ".positions", pos == s.end() ? nullptr : &*pos,
-              "expected a non-empty array of {t, x, y, z}");
-        continue;
-      }
-      series ser;
-      for (std::size_t k = 0; k < pos->size(); ++k) {
-        const json& q = (*pos)[k];
-        const std::string qp = sp + ".positions[" + std::to_string(k) + "].";
-        if (!q.is_object()) {
-          p.add(0, 0, qp.substr(0, qp.size() - 1), &q, "expected an object {t, x, y, z}");
-          continue;
-        }
-        double t = 0;
-        point pt;
-        const bool ok_t = number_at(q, "t", qp, 0, p, t);
-        const bool ok_p = number_at(q, "x", qp, 0, p, pt.x) & number_at(q, "y", qp, 0, p, pt.y) &
-                          number_at(q, "z", qp, 0, p, pt.z);
-        if (!ok_t || !ok_p) continue;
-        const vec3 v{pt.x, pt.y, pt.z};
-        pt.azimuth = azimuth_deg(v);
-        pt.elevation = elevation_deg(v);
-        pt.distance = norm(v);
-        ser.push(t, pt);
-      }
-      json changes = json::array(), active = json::array();
-      if (const auto c = s.find("changes"); c != s.end()) {
-        if (!c->is_array()) p.add(0, 0, sp + ".changes", &*c, "expected an array of times (s)");
-        else
-          for (std::size_t k = 0; k < c->size(); ++k) {
-            if (!finite_number((*c)[k])) p.add(0, 0, sp + ".changes[" + std::to_string(k) + "]", &(*c)[k], "expected a finite number");
-            else changes.push_back((*c)[k].get<double>());
-          }
-      }
-      if (const auto a = s.find("active"); a != s.end()) {
-        if (!a->is_array()) p.add(0, 0, sp + ".active", &*a, "expected an array of [start, end] intervals");
-        else
-          for (std::size_t k = 0; k < a->size(); ++k) {
-            const json& iv = (*a)[k];
-            if (!iv.is_array() || iv.size() != 2 || !finite_number(iv[0]) || !finite_number(iv[1]))
-              p.add(0, 0, sp + ".active[" + std::to_string(k) + "]", &iv, "expected [start, end] in seconds");
-            else active.push_back({iv[0].get<double>(), iv[1].get<double>()});
-          }
-      }
-      json o = ser.to_json();
-      o["id"] = id;
-      o["changes"] = std::move(changes);
-      o["active"] = std::move(active);
-      sources.push_back(std::move(o));
+  for (const io::truth_source& s : t.sources) {
+    series ser;
+    for (std::size_t k = 0; k < s.t_s.size(); ++k) {
+      const vec3 p = s.positions_m[k];
+      ser.push(s.t_s[k], p, azimuth_deg(p), elevation_deg(p), norm(p));
     }
+    json active = json::array();
+    for (const auto& [start, end] : s.active_s) active.push_back({start, end});
+    json o = ser.to_json();
+    o["id"] = s.id;
+    o["changes"] = s.changes_s;
+    o["active"] = std::move(active);
+    sources.push_back(std::move(o));
   }
   json mics = json::array();
-  if (j.is_object())
-    if (const auto m = j.find("mics"); m != j.end()) {
-      if (!m->is_array()) {
-        p.add(0, 0, "mics", &*m, "expected an array of {x, y, z}");
-      } else {
-        for (std::size_t k = 0; k < m->size(); ++k) {
-          const std::string mp = "mics[" + std::to_string(k) + "].";
-          point q;
-          if (!(*m)[k].is_object()) p.add(0, 0, mp.substr(0, mp.size() - 1), &(*m)[k], "expected an object {x, y, z}");
-          else if (number_at((*m)[k], "x", mp, 0, p, q.x) & number_at((*m)[k], "y", mp, 0, p, q.y) &
-                   number_at((*m)[k], "z", mp, 0, p, q.z))
-            mics.push_back({r4(q.x), r4(q.y), r4(q.z)});
-        }
-      }
-    }
-  p.throw_if_any();
+  for (const vec3& m : t.mics_m) mics.push_back({r4(m.x), r4(m.y), r4(m.z)});
   return {{"sources", std::move(sources)}, {"mics", std::move(mics)}};
 }
 
 void replace_all(std::string& s, std::string_view from, std::string_view to) {
-  for (std::size_t k = s.find(from); k != std::string::npos; k = s.find(from, k + to.size())) s.replace(k, from.size(), to);
+  for (std::size_t k = s.find(from); k != std::string::npos; k = s.find(from, k + to.size()))
+    s.replace(k, from.size(), to);
 }
 
 std::string html_escape(const std::string& s) {
   std::string o;
   for (char c : s) {
     switch (c) {
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '&': o += "&amp;"; break;
-      case '"': o += "&quot;"; break;
-      default: o += c;
+      case '<':
+        o += "&lt;";
+        break;
+      case '>':
+        o += "&gt;";
+        break;
+      case '&':
+        o += "&amp;";
+        break;
+      case '"':
+        o += "&quot;";
+        break;
+      default:
+        o += c;
     }
   }
   return o;
@@ -533,23 +209,24 @@ bool executable(const std::string& p) { return !p.empty() && ::access(p.c_str(),
 
 nlohmann::json load_report_data(const std::string& jsonl_path, const std::string& truth_path) {
   json out = json::object();
+  io::problem_list run_problems(jsonl_path);
+  const io::run_output run = io::read_run_file(jsonl_path, run_problems);
+  if (run.frames.empty() && run_problems.empty())
+    run_problems.add(0, 0, "", "", "holds no frame lines; expected the JSON Lines output of earshot run");
   // The run's and the truth's problems are reported together.
-  std::vector<diagnostic> all;
-  try {
-    load_run(jsonl_path, out);
-  } catch (const input_error& e) {
-    all = e.problems();
-  }
+  std::vector<diagnostic> all = run_problems.take();
   out["truth_file"] = truth_path.empty() ? json(nullptr) : json(truth_path);
   out["truth"] = nullptr;
   if (!truth_path.empty()) {
-    try {
-      out["truth"] = load_truth(truth_path);
-    } catch (const input_error& e) {
-      all.insert(all.end(), e.problems().begin(), e.problems().end());
-    }
+    io::problem_list truth_problems(truth_path);
+    const io::truth t = io::read_truth_file(truth_path, truth_problems);
+    if (truth_problems.empty())
+      out["truth"] = truth_json(t);
+    else
+      for (diagnostic& d : truth_problems.take()) all.push_back(std::move(d));
   }
   if (!all.empty()) throw input_error(std::move(all));
+  run_json(jsonl_path, run, out);
   return out;
 }
 
@@ -594,9 +271,11 @@ std::vector<std::string> write_pngs(const std::string& html_path, const std::str
         "chromium-browser on PATH); install Debian's chromium (apt-get install chromium, or scripts/setup.sh full)");
   std::error_code ec;
   fs::create_directories(dir, ec);
-  if (ec || !fs::is_directory(dir)) throw runtime_failure("cannot create the PNG directory " + dir + ": " + ec.message());
+  if (ec || !fs::is_directory(dir))
+    throw runtime_failure("cannot create the PNG directory " + dir + ": " + ec.message());
   char tmpl[] = "/tmp/earshot-plot-XXXXXX";
-  if (!::mkdtemp(tmpl)) throw runtime_failure(std::string("cannot create a temporary directory: ") + std::strerror(errno));
+  if (!::mkdtemp(tmpl))
+    throw runtime_failure(std::string("cannot create a temporary directory: ") + std::strerror(errno));
   const std::string profile = tmpl;
   const std::string err_path = profile + "/chromium.stderr";
   // Flags from docs/viewer.md: a fresh profile, no sandbox (root in containers), software rendering.
@@ -641,7 +320,8 @@ std::vector<std::string> write_pngs(const std::string& html_path, const std::str
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   bool timed_out = false;
   for (;;) {
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
     if (left.count() <= 0) {
       timed_out = true;
       break;
@@ -694,9 +374,9 @@ std::vector<std::string> write_pngs(const std::string& html_path, const std::str
     const std::string prefix = "data:image/png;base64,";
     if (!safe || dom.compare(sp + 1, prefix.size(), prefix) != 0) continue;
     const std::size_t b = sp + 1 + prefix.size();
-    const std::size_t e = dom.find_first_not_of(
-        "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/=", b);
-    const std::vector<std::uint8_t> png = base64_decode(std::string_view(dom).substr(b, (e == std::string::npos ? dom.size() : e) - b));
+    const std::size_t e = dom.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/=", b);
+    const std::vector<std::uint8_t> png =
+        base64_decode(std::string_view(dom).substr(b, (e == std::string::npos ? dom.size() : e) - b));
     const std::string file = (fs::path(dir) / (name + ".png")).string();
     std::ofstream f(file, std::ios::binary | std::ios::trunc);
     f.write(reinterpret_cast<const char*>(png.data()), static_cast<std::streamsize>(png.size()));
