@@ -359,12 +359,8 @@ track_report score_tracks(const truth_data& td, const io::run_output& run, const
   return out;
 }
 
-}  // namespace
-
-report evaluate(const nlohmann::json& truth, std::istream& estimates_jsonl, const options& opt) {
-  const metric m = make_metric(opt, "eval options");
-  const truth_data td = parse_truth(truth, opt);
-  const io::run_output run = parse_run(estimates_jsonl, opt);
+/// evaluate() on an input read and checked.
+report score(const truth_data& td, const io::run_output& run, const options& opt, const metric& m) {
   const windows w = effective_windows(run, opt);
 
   report r;
@@ -415,6 +411,19 @@ report evaluate(const nlohmann::json& truth, std::istream& estimates_jsonl, cons
   r.estimate = summarize(estimate, opt.radii_m);
   r.tracks = score_tracks(td, run, opt, w, m);
   return r;
+}
+
+}  // namespace
+
+report evaluate(const nlohmann::json& truth, std::istream& estimates_jsonl, const options& opt) {
+  const metric m = make_metric(opt, "eval options");
+  const truth_data td = parse_truth(truth, opt);
+  return score(td, parse_run(estimates_jsonl, opt), opt, m);
+}
+
+report evaluate(const nlohmann::json& truth, const io::run_output& run, const options& opt) {
+  const metric m = make_metric(opt, "eval options");
+  return score(parse_truth(truth, opt), run, opt, m);
 }
 
 std::vector<position_row> per_position(const nlohmann::json& truth, std::istream& jsonl, const options& opt) {

@@ -15,6 +15,7 @@
 
 #include "earshot/core/error.hpp"
 #include "earshot/io/json_lines.hpp"
+#include "earshot/io/run_reader.hpp"
 #include "earshot/pipeline/run.hpp"
 #include "earshot/sim/scene.hpp"
 #include "text.hpp"
@@ -42,8 +43,8 @@ class work_folder {
       return;
     }
     std::string pattern = (fs::temp_directory_path() / "earshot-suite-XXXXXX").string();
-    if (::mkdtemp(pattern.data()) == nullptr) throw runtime_failure("cannot create a temporary folder in " +
-                                                                     fs::temp_directory_path().string());
+    if (::mkdtemp(pattern.data()) == nullptr)
+      throw runtime_failure("cannot create a temporary folder in " + fs::temp_directory_path().string());
     path_ = pattern;
     owned_ = true;
   }
@@ -113,7 +114,8 @@ std::vector<suite_row> run_suite(const std::string& dir, const std::vector<std::
   if (!fs::is_directory(dir, ec))
     throw input_error(diagnostic{dir, 0, 0, "--suite", dir, "not a folder; expected a folder of .scene files"});
   if (config_paths.empty())
-    throw input_error(diagnostic{dir, 0, 0, "--config", "", "missing; the suite needs at least one --config (an array)"});
+    throw input_error(
+        diagnostic{dir, 0, 0, "--config", "", "missing; the suite needs at least one --config (an array)"});
   std::vector<std::string> scene_files;
   for (const auto& entry : fs::directory_iterator(dir))
     if (entry.is_regular_file() && entry.path().extension() == ".scene") scene_files.push_back(entry.path().string());
@@ -122,8 +124,9 @@ std::vector<suite_row> run_suite(const std::string& dir, const std::vector<std::
     std::vector<std::string> chosen;
     std::vector<diagnostic> problems;
     for (const auto& name : opt.scenes) {
-      const auto it = std::find_if(scene_files.begin(), scene_files.end(),
-                                   [&](const std::string& f) { return stem(f) == name || fs::path(f).filename() == name; });
+      const auto it = std::find_if(scene_files.begin(), scene_files.end(), [&](const std::string& f) {
+        return stem(f) == name || fs::path(f).filename() == name;
+      });
       if (it == scene_files.end()) {
         std::string known;
         for (const auto& f : scene_files) known += (known.empty() ? "" : ", ") + stem(f);
@@ -136,7 +139,8 @@ std::vector<suite_row> run_suite(const std::string& dir, const std::vector<std::
     scene_files = chosen;
   }
   if (scene_files.empty())
-    throw input_error(diagnostic{dir, 0, 0, "--suite", dir, "holds no .scene files; expected scene files (docs/scene.md)"});
+    throw input_error(
+        diagnostic{dir, 0, 0, "--suite", dir, "holds no .scene files; expected scene files (docs/scene.md)"});
 
   // Every file is read before anything runs, so that every problem is reported at once.
   std::vector<sim::scene> scenes;
@@ -187,22 +191,17 @@ std::vector<suite_row> run_suite(const std::string& dir, const std::vector<std::
       const auto t2 = std::chrono::steady_clock::now();
       row.render_s = std::chrono::duration<double>(t1 - t0).count();
       row.run_s = std::chrono::duration<double>(t2 - t1).count();
-      {
-        std::ifstream in(out_path);
-        std::string line;
-        while (std::getline(in, line)) {
-          if (line.find("\"type\":\"frame\"") == std::string::npos) continue;
-          ++row.frames;
-          if (line.find("\"active\":true") != std::string::npos) ++row.active_frames;
-        }
-      }
+      io::problem_list problems(out_path);
+      const io::run_output run = io::read_run_file(out_path, problems);
+      problems.throw_if_any();
+      row.frames = run.frames.size();
+      row.active_frames = static_cast<std::size_t>(
+          std::count_if(run.frames.begin(), run.frames.end(), [](const io::frame_line& f) { return f.active; }));
       options eo;
       eo.radii_m = arrays[a].radii_m;
       eo.azimuth_only = planar_horizontal(arrays[a]);
       eo.truth_name = truth_path;
-      eo.estimates_name = out_path;
-      std::ifstream est(out_path);
-      row.result = evaluate(r.truth, est, eo);
+      row.result = evaluate(r.truth, run, eo);
       row.conditions = describe(r.truth);
       rows.push_back(std::move(row));
       if (opt.work_dir.empty()) {
@@ -237,9 +236,10 @@ std::string suite_table(const std::vector<suite_row>& rows) {
       }
     s += pad_right(r.scene, scene_w + 2) + pad_right(r.array, array_w + 2) + pad_right(r.result.mode, 8);
     s += pad_left(cell(e["median_deg"], "%.2f"), 8) + pad_left(cell(e["p90_deg"], "%.2f"), 8) +
-         pad_left(cell(e["within_10_deg"], "%.1f", 100.0), 8) +
-         pad_left(cell(j["detection_rate"], "%.1f", 100.0), 10);
-    s += pad_left(r.frames > 0 ? fmt("%.1f", 100.0 * static_cast<double>(r.active_frames) / static_cast<double>(r.frames)) : "-", 10);
+         pad_left(cell(e["within_10_deg"], "%.1f", 100.0), 8) + pad_left(cell(j["detection_rate"], "%.1f", 100.0), 10);
+    s += pad_left(
+        r.frames > 0 ? fmt("%.1f", 100.0 * static_cast<double>(r.active_frames) / static_cast<double>(r.frames)) : "-",
+        10);
     s += pad_left(n > 0 ? fmt("%.1f", 100.0 * tracked / n) : "-", 11);
     s += pad_left(std::to_string(r.result.tracks.distinct_tracks), 8) +
          pad_left(std::to_string(r.result.tracks.unassigned_tracks), 12);
@@ -251,18 +251,18 @@ std::string suite_table(const std::vector<suite_row>& rows) {
 nlohmann::json suite_json(const std::vector<suite_row>& rows) {
   json list = json::array();
   for (const auto& r : rows)
-    list.push_back({{"scene", r.scene},
-                    {"array", r.array},
-                    {"conditions", r.conditions},
-                    {"mode", r.result.mode},
-                    {"frames", r.frames},
-                    {"active_frames", r.active_frames},
-                    {"active_fraction", r.frames > 0 ? json(static_cast<double>(r.active_frames) /
-                                                            static_cast<double>(r.frames))
-                                                     : json(nullptr)},
-                    {"render_s", r.render_s},
-                    {"run_s", r.run_s},
-                    {"report", r.result.to_json()}});
+    list.push_back(
+        {{"scene", r.scene},
+         {"array", r.array},
+         {"conditions", r.conditions},
+         {"mode", r.result.mode},
+         {"frames", r.frames},
+         {"active_frames", r.active_frames},
+         {"active_fraction",
+          r.frames > 0 ? json(static_cast<double>(r.active_frames) / static_cast<double>(r.frames)) : json(nullptr)},
+         {"render_s", r.render_s},
+         {"run_s", r.run_s},
+         {"report", r.result.to_json()}});
   return json{{"rows", std::move(list)}};
 }
 

@@ -11,13 +11,13 @@
 
 #include <cstddef>
 #include <istream>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "earshot/core/geometry.hpp"
+#include "earshot/io/run_reader.hpp"
 
 namespace earshot::eval {
 
@@ -55,7 +55,7 @@ struct options {
 };
 
 struct error_summary {
-  std::size_t count = 0;         ///< frames scored
+  std::size_t count = 0;           ///< frames scored
   std::size_t settle_skipped = 0;  ///< frames not scored because a change of position was too close
   double median_deg = 0, p90_deg = 0, within_10_deg = 0;  ///< share in [0, 1]; 0 when count == 0
   double median_distance_error_m = 0;
@@ -64,25 +64,25 @@ struct error_summary {
 
 /// Tracking scores of one truth source.
 struct track_source_score {
-  int id = 0;                        ///< truth source id
-  std::size_t active_frames = 0;     ///< frames where the source is active (outside settle windows)
-  std::size_t tracked_frames = 0;    ///< of those, frames where a track was assigned to it
-  double detection_rate = 0;         ///< tracked / active; 0 when there are no active frames
+  int id = 0;                          ///< truth source id
+  std::size_t active_frames = 0;       ///< frames where the source is active (outside settle windows)
+  std::size_t tracked_frames = 0;      ///< of those, frames where a track was assigned to it
+  double detection_rate = 0;           ///< tracked / active; 0 when there are no active frames
   double median_deg = 0, p90_deg = 0;  ///< direction error of the assigned track; 0 when never tracked
-  std::size_t id_switches = 0;       ///< changes of the assigned track's id from one tracked frame to the next
-  std::vector<long long> track_ids;  ///< the ids assigned to it, in order of first assignment
+  std::size_t id_switches = 0;         ///< changes of the assigned track's id from one tracked frame to the next
+  std::vector<long long> track_ids;    ///< the ids assigned to it, in order of first assignment
 };
 
 struct track_report {
   std::vector<track_source_score> sources;  ///< in the order of the truth
-  std::size_t frames_with_tracks = 0;  ///< frames with at least one track
-  std::size_t distinct_tracks = 0;     ///< distinct track ids in the run
-  std::size_t unassigned_tracks = 0;   ///< track ids never assigned to a source
-  std::size_t false_tracks = 0;        ///< track ids seen on truth-silent frames and never assigned to a source
-  double silent_minutes = 0;           ///< truth-silent frames times the hop, in minutes
-  double false_tracks_per_minute = 0;  ///< false_tracks / silent_minutes; 0 without silent frames
-  std::size_t ospa_frames = 0;         ///< frames in the OSPA mean (all frames)
-  double ospa_deg = 0;                 ///< mean over frames of OSPA(active truth sources, tracks)
+  std::size_t frames_with_tracks = 0;       ///< frames with at least one track
+  std::size_t distinct_tracks = 0;          ///< distinct track ids in the run
+  std::size_t unassigned_tracks = 0;        ///< track ids never assigned to a source
+  std::size_t false_tracks = 0;             ///< track ids seen on truth-silent frames and never assigned to a source
+  double silent_minutes = 0;                ///< truth-silent frames times the hop, in minutes
+  double false_tracks_per_minute = 0;       ///< false_tracks / silent_minutes; 0 without silent frames
+  std::size_t ospa_frames = 0;              ///< frames in the OSPA mean (all frames)
+  double ospa_deg = 0;                      ///< mean over frames of OSPA(active truth sources, tracks)
   double ospa_cutoff_deg = 30, ospa_order = 1;
 };
 
@@ -95,9 +95,9 @@ struct report {
   error_summary peak;          ///< over truth-active frames flagged active
   error_summary estimate;      ///< over truth-active frames flagged active with a non-null estimate
   std::string mode = "angle";  ///< direction error: "angle" (3-D), "azimuth" or "axis"
-  double peak_settle_s = 0;     ///< effective windows used
+  double peak_settle_s = 0;    ///< effective windows used
   double estimate_settle_s = 0;
-  track_report tracks;         ///< the frame lines' `tracks` against the truth sources
+  track_report tracks;  ///< the frame lines' `tracks` against the truth sources
   /// All fields, snake_case keys; statistics of an empty set (and rates with no frames) are null, never NaN.
   nlohmann::json to_json() const;
   /// A table for a person.
@@ -105,13 +105,15 @@ struct report {
 };
 
 report evaluate(const nlohmann::json& truth, std::istream& estimates_jsonl, const options& opt);
+/// The same on a run already read and checked (io/run_reader.hpp).
+report evaluate(const nlohmann::json& truth, const io::run_output& run, const options& opt);
 
 /// One segment between changes of source 1's position (the source with id 1, else the first source).
 struct position_row {
   std::size_t index = 0;  ///< 1-based
   double t_start_s = 0, t_end_s = 0;
-  double azimuth_deg = 0, elevation_deg = 0, distance_m = 0;  ///< truth, at the segment's midpoint
-  std::size_t peak_frames = 0, estimate_frames = 0;           ///< frames scored in the segment
+  double azimuth_deg = 0, elevation_deg = 0, distance_m = 0;   ///< truth, at the segment's midpoint
+  std::size_t peak_frames = 0, estimate_frames = 0;            ///< frames scored in the segment
   std::optional<double> estimate_median_deg, peak_median_deg;  ///< empty when no frame was scored
   std::optional<double> estimate_median_distance_error_m, peak_median_distance_error_m;
 };
