@@ -11,6 +11,9 @@
 #include <sstream>
 #include <utility>
 
+#include "earshot/config/schema.hpp"
+#include "earshot/core/diagnostics.hpp"
+
 namespace earshot {
 
 std::vector<vec3> settings::mics_array_frame() const {
@@ -26,7 +29,10 @@ std::vector<vec3> settings::mics_array_frame() const {
 
 namespace {
 
+using config::any_number;
+using config::in_range;
 using config::node;
+using config::positive;
 
 constexpr double coincident_limit_m = 1e-3;  // two microphones closer than this are one microphone
 constexpr double duplicate_limit_m = 1e-9;   // radii or heights closer than this are the same value
@@ -41,267 +47,18 @@ std::string format_number(double v) {
 // v rounded to 4 decimals, for messages (not for values that are read back).
 std::string format_rounded(double v) { return format_number(std::round(v * 1e4) / 1e4); }
 
-std::optional<double> parse_number(const std::string& text) {
-  std::string_view s(text);
-  if (s.size() > 1 && s.front() == '+' && s[1] != '-' && s[1] != '+') s.remove_prefix(1);
-  if (s.empty()) return std::nullopt;
-  double v = 0.0;
-  const auto r = std::from_chars(s.data(), s.data() + s.size(), v);
-  if (r.ec != std::errc() || r.ptr != s.data() + s.size() || !std::isfinite(v)) return std::nullopt;
-  return v;
+// Every settings block below the top level holds keys and numbered families only.
+config::checked_block scan(config::checker& ck, const node& block, const std::string& path,
+                           std::vector<std::string> keys, std::vector<config::numbered_rule> numbered) {
+  return ck.check(block, path, {std::move(keys), {}, std::move(numbered)});
 }
-
-// Index N of a name PREFIX_N (digits only); nullopt when the name is not of that form.
-std::optional<int> family_index(const std::string& name, const std::string& prefix) {
-  if (name.size() <= prefix.size() || name.compare(0, prefix.size(), prefix) != 0) return std::nullopt;
-  const std::string rest = name.substr(prefix.size());
-  if (rest.size() > 6 || !std::all_of(rest.begin(), rest.end(), [](char c) { return c >= '0' && c <= '9'; }))
-    return std::nullopt;
-  return std::stoi(rest);
-}
-
-std::string join(const std::vector<std::string>& words) {
-  std::string s;
-  for (const auto& w : words) s += (s.empty() ? "" : ", ") + w;
-  return s;
-}
-
-std::string where(const node& n) { return "line " + std::to_string(n.line) + ", column " + std::to_string(n.column); }
-
-std::string child_path(const std::string& parent, const std::string& name) {
-  return parent.empty() ? name : parent + "." + name;
-}
-
-std::string in_scope(const std::string& path) { return path.empty() ? "at the top level" : "in " + path; }
-
-struct field {
-  std::string name;
-  bool is_block = false;
-};
-
-struct family {
-  std::string prefix;  ///< e.g. "micro_" for micro_1, micro_2, ...
-  bool is_block = false;
-  int suggest_up_to = 0;  ///< how many numbered names to offer as "did you mean" candidates
-};
-
-// The children of one block, sorted into known keys, numbered families and nothing else.
-struct scanned {
-  const node* self = nullptr;
-  std::string path;
-  std::map<std::string, const node*> fields;
-  std::vector<std::map<int, const node*>> items;  ///< per family: index -> node
-  std::set<std::string> wrong_kind;               ///< present, but a key where a block belongs or the other way round
-  std::set<std::string> suggested;                ///< offered for an unknown name: its absence is not reported again
-
-  const node* get(const std::string& name) const {
-    const auto it = fields.find(name);
-    return it == fields.end() ? nullptr : it->second;
-  }
-  bool present(const std::string& name) const { return fields.count(name) != 0 || wrong_kind.count(name) != 0; }
-};
-
-class checker {
- public:
-  explicit checker(std::string file) : file_(std::move(file)) {}
-
-  void error(int line, int column, std::string path, std::string value, std::string message) {
-    problems_.push_back({file_, line, column, std::move(path), std::move(value), std::move(message)});
-  }
-  // A problem with the value of a key.
-  void value_error(const node& key, const std::string& path, std::string message) {
-    error(key.value_line, key.value_column, path, key.value, std::move(message));
-  }
-  // A problem with an entry as a whole (a block, or a key's name).
-  void entry_error(const node& n, const std::string& path, std::string message) {
-    error(n.line, n.column, path, n.is_block ? std::string() : n.value, std::move(message));
-  }
-
-  scanned scan(const node& block, const std::string& path, const std::vector<field>& fields,
-               const std::vector<family>& families) {
-    scanned s;
-    s.self = &block;
-    s.path = path;
-    s.items.resize(families.size());
-    std::map<std::string, const node*> first_seen;
-    for (const auto& c : block.children) {
-      const std::string cpath = child_path(path, c.name);
-      const auto f = std::find_if(fields.begin(), fields.end(), [&](const field& x) { return x.name == c.name; });
-      bool expect_block = false;
-      std::map<int, const node*>* slot = nullptr;
-      int index = 0;
-      if (f != fields.end()) {
-        expect_block = f->is_block;
-      } else {
-        for (std::size_t k = 0; k < families.size() && slot == nullptr; ++k) {
-          if (const auto idx = family_index(c.name, families[k].prefix)) {
-            expect_block = families[k].is_block;
-            slot = &s.items[k];
-            index = *idx;
-          }
-        }
-        if (slot == nullptr) {
-          if (auto near = unknown(c, path, fields, families)) s.suggested.insert(std::move(*near));
-          continue;
-        }
-        if (index == 0) {
-          entry_error(c, cpath, "'" + c.name + "': numbering starts at 1");
-          continue;
-        }
-      }
-      if (c.is_block != expect_block) {
-        s.wrong_kind.insert(c.name);
-        if (expect_block)
-          entry_error(c, cpath, "'" + c.name + "' must be a block, " + c.name + "{ ... }, not a key with a value");
-        else
-          entry_error(c, cpath, "'" + c.name + "' is a key: write '" + c.name + ": VALUE', not a block");
-        continue;
-      }
-      if (const auto it = first_seen.find(c.name); it != first_seen.end()) {
-        entry_error(c, cpath,
-                    std::string("duplicate ") + (c.is_block ? "block" : "key") + " '" + c.name + "' " + in_scope(path) +
-                        " (first given at " + where(*it->second) + ")");
-        continue;
-      }
-      first_seen[c.name] = &c;
-      if (slot == nullptr) {
-        s.fields[c.name] = &c;
-      } else if (const auto dup = slot->find(index); dup != slot->end()) {
-        // Same index spelt differently, e.g. micro_2 and micro_02.
-        entry_error(
-            c, cpath,
-            "'" + c.name + "' repeats '" + dup->second->name + "' (first given at " + where(*dup->second) + ")");
-      } else {
-        (*slot)[index] = &c;
-      }
-    }
-    return s;
-  }
-
-  void missing(const scanned& s, const std::string& name, const std::string& what) {
-    if (s.suggested.count(name) != 0) return;
-    error(s.self->line, s.self->column, child_path(s.path, name), {},
-          "missing required key '" + name + "' " + in_scope(s.path) + "; expected " + what);
-  }
-  void missing_block(const scanned& s, const std::string& name, std::string message) {
-    if (s.suggested.count(name) != 0) return;
-    error(s.self->line, s.self->column, child_path(s.path, name), {}, std::move(message));
-  }
-
-  // Reads an optional number key. Returns false only when the key is present and invalid (out is unchanged).
-  // The first step of number() and integer(): looks an optional key up and parses its value.
-  enum class lookup { absent, found, invalid };
-  lookup numeric(const scanned& s, const std::string& key, const std::string& expected, const node*& n, double& v) {
-    n = s.get(key);
-    if (n == nullptr) return s.present(key) ? lookup::invalid : lookup::absent;
-    const auto parsed = parse_number(n->value);
-    if (!parsed) {
-      value_error(*n, child_path(s.path, key), "not a number; expected " + expected);
-      return lookup::invalid;
-    }
-    v = *parsed;
-    return lookup::found;
-  }
-
-  template <class Pred>
-  bool number(const scanned& s, const std::string& key, double& out, Pred ok, const std::string& expected) {
-    const node* n = nullptr;
-    double v = 0;
-    if (const lookup l = numeric(s, key, expected, n, v); l != lookup::found) return l == lookup::absent;
-    if (!ok(v)) {
-      value_error(*n, child_path(s.path, key), "out of range; expected " + expected);
-      return false;
-    }
-    out = v;
-    return true;
-  }
-
-  template <class Pred>
-  bool integer(const scanned& s, const std::string& key, int& out, Pred ok, const std::string& expected) {
-    const node* n = nullptr;
-    double v = 0;
-    if (const lookup l = numeric(s, key, expected, n, v); l != lookup::found) return l == lookup::absent;
-    if (std::floor(v) != v) {
-      value_error(*n, child_path(s.path, key), "not an integer; expected " + expected);
-      return false;
-    }
-    if (std::fabs(v) > 1e9 || !ok(static_cast<int>(v))) {
-      value_error(*n, child_path(s.path, key), "out of range; expected " + expected);
-      return false;
-    }
-    out = static_cast<int>(v);
-    return true;
-  }
-
-  // Reads an optional word out of `options`; sets index to its position.
-  bool choice(const scanned& s, const std::string& key, const std::vector<std::string>& options, int& index) {
-    const node* n = s.get(key);
-    if (n == nullptr) return !s.present(key);
-    const auto it = std::find(options.begin(), options.end(), n->value);
-    if (it != options.end()) {
-      index = static_cast<int>(it - options.begin());
-      return true;
-    }
-    std::string message = "expected one of: " + join(options);
-    if (const auto near = config::nearest(n->value, options)) message += "; did you mean '" + *near + "'?";
-    value_error(*n, child_path(s.path, key), message);
-    return false;
-  }
-
-  std::vector<diagnostic> take_problems() {
-    std::stable_sort(problems_.begin(), problems_.end(), [](const diagnostic& a, const diagnostic& b) {
-      const int la = a.line > 0 ? a.line : INT_MAX, lb = b.line > 0 ? b.line : INT_MAX;
-      return std::pair(la, a.column) < std::pair(lb, b.column);
-    });
-    return std::move(problems_);
-  }
-  bool ok() const { return problems_.empty(); }
-
- private:
-  // Reports an unknown name; returns the suggestion made, if any.
-  std::optional<std::string> unknown(const node& c, const std::string& path, const std::vector<field>& fields,
-                                     const std::vector<family>& families) {
-    std::vector<std::string> candidates, listed;
-    for (const auto& f : fields) {
-      candidates.push_back(f.name);
-      listed.push_back(f.name);
-    }
-    for (const auto& fam : families) {
-      for (int i = 1; i <= fam.suggest_up_to; ++i) candidates.push_back(fam.prefix + std::to_string(i));
-      listed.push_back(fam.prefix + "N");
-    }
-    std::string message =
-        std::string("unknown ") + (c.is_block ? "block" : "key") + " '" + c.name + "' " + in_scope(path);
-    const auto near = config::nearest(c.name, candidates);
-    if (near)
-      message += "; did you mean '" + *near + "'?";
-    else
-      message += "; known here: " + join(listed);
-    entry_error(c, child_path(path, c.name), message);
-    return near;
-  }
-
-  std::string file_;
-  std::vector<diagnostic> problems_;
-};
 
 // Integer value of a key without reporting anything, for choosing "did you mean" candidates.
 int quiet_count(const node& block, const std::string& key, int fallback) {
   if (const node* n = block.find(key); n != nullptr && !n->is_block)
-    if (const auto v = parse_number(n->value); v && *v >= 1 && *v <= 64 && std::floor(*v) == *v)
+    if (const auto v = config::parse_number(n->value); v && *v >= 1 && *v <= 64 && std::floor(*v) == *v)
       return static_cast<int>(*v);
   return fallback;
-}
-
-template <class T>
-auto in_range(T lo, T hi) {
-  return [lo, hi](T v) { return v >= lo && v <= hi; };
-}
-auto positive() {
-  return [](double v) { return v > 0.0; };
-}
-auto any_number() {
-  return [](double) { return true; };
 }
 
 // One value read from a numbered block PREFIX_N{ KEY: value }.
@@ -319,20 +76,20 @@ struct numbered_values {
 };
 
 template <class Pred>
-numbered_values read_numbered(checker& ck, const scanned& s, std::size_t fam, const std::string& prefix,
-                              const std::string& key, bool count_ok, int count, const std::string& count_key, Pred ok,
-                              const std::string& expected) {
+numbered_values read_numbered(config::checker& ck, const config::checked_block& s, std::size_t fam,
+                              const std::string& prefix, const std::string& key, bool count_ok, int count,
+                              const std::string& count_key, Pred ok, const std::string& expected) {
   numbered_values out;
   bool all_ok = true;
-  for (const auto& [idx, b] : s.items[fam]) {
-    const std::string bpath = child_path(s.path, b->name);
+  for (const auto& [idx, b] : s.numbered[fam]) {
+    const std::string bpath = s.child_path(b->name);
     if (count_ok && idx > count) {
       ck.entry_error(*b, bpath,
                      "'" + b->name + "' is beyond " + count_key + " (" + std::to_string(count) + "): the blocks are " +
                          prefix + "1 ... " + prefix + std::to_string(count));
       continue;
     }
-    const scanned inner = ck.scan(*b, bpath, {{key, false}}, {});
+    const config::checked_block inner = scan(ck, *b, bpath, {key}, {});
     if (!inner.present(key)) {
       ck.missing(inner, key, expected);
       all_ok = false;
@@ -343,15 +100,15 @@ numbered_values read_numbered(checker& ck, const scanned& s, std::size_t fam, co
       all_ok = false;
       continue;
     }
-    out.values[idx] = {v, inner.get(key), child_path(bpath, key)};
+    out.values[idx] = {v, inner.get(key), inner.child_path(key)};
   }
   if (count_ok) {
     for (int i = 1; i <= count; ++i) {
       const std::string name = prefix + std::to_string(i);
-      if (s.items[fam].count(i) != 0) continue;
+      if (s.numbered[fam].count(i) != 0) continue;
       all_ok = false;
       if (!s.present(name))
-        ck.missing_block(s, name,
+        ck.missing_entry(s, name,
                          "missing block '" + name + "{ " + key + ": ... }': " + count_key + " is " +
                              std::to_string(count) + ", so " + prefix + "1 ... " + prefix + std::to_string(count) +
                              " are needed");
@@ -362,7 +119,8 @@ numbered_values read_numbered(checker& ck, const scanned& s, std::size_t fam, co
 }
 
 // Reports a value equal to one of a lower index.
-bool check_distinct(checker& ck, const numbered_values& nv, const std::string& prefix, const std::string& what) {
+bool check_distinct(config::checker& ck, const numbered_values& nv, const std::string& prefix,
+                    const std::string& what) {
   bool distinct = true;
   for (auto a = nv.values.begin(); a != nv.values.end(); ++a) {
     for (auto b = nv.values.begin(); b != a; ++b) {
@@ -384,11 +142,10 @@ std::vector<double> values_in_order(const numbered_values& nv) {
   return out;
 }
 
-const std::vector<field> top_fields{
-    {"jack", true},     {"refinement_count", true}, {"array", true},      {"frames", true},
-    {"grid", true},     {"propagation", true},      {"filter", true},     {"beamformer", true},
-    {"activity", true}, {"average", true},          {"sector_map", true}, {"jack_ports", true},
-    {"tracker", true}};
+const config::block_rule top_rule{{},
+                                  {"jack", "refinement_count", "array", "frames", "grid", "propagation", "filter",
+                                   "beamformer", "activity", "average", "sector_map", "jack_ports", "tracker"},
+                                  {}};
 
 int grid_points(std::size_t num_radii, int depth) {
   return static_cast<int>(num_radii) * (10 * (1 << (2 * depth)) + 2);
@@ -397,36 +154,34 @@ int grid_points(std::size_t num_radii, int depth) {
 }  // namespace
 
 settings settings_from_tree(const node& root, const std::string& file_name) {
-  checker ck(file_name);
+  diagnostics problems(file_name);
+  config::checker ck(problems);
   settings st;
   st.source_file = file_name;
 
-  const scanned top = ck.scan(root, "", top_fields, {});
+  const config::checked_block top = ck.check(root, "", top_rule);
   // An absent block reads as an empty one, so every key takes its default.
   node empty_block;
   empty_block.is_block = true;
-  auto open = [&](const std::string& name, const std::vector<field>& fields,
-                  const std::vector<family>& families) -> scanned {
-    if (const node* b = top.get(name)) return ck.scan(*b, name, fields, families);
-    scanned s;
-    s.self = &empty_block;
-    s.path = name;
-    s.items.resize(families.size());
-    return s;
+  auto open = [&](const std::string& name, std::vector<std::string> keys,
+                  std::vector<config::numbered_rule> numbered) -> config::checked_block {
+    const config::block_rule rule{std::move(keys), {}, std::move(numbered)};
+    if (const node* b = top.get(name)) return ck.check(*b, name, rule);
+    return ck.absent(name, rule);
   };
 
   // --- jack{} (paper) ---
   bool channels_ok = false, rate_ok = true, frame_ok = true;
   bool mics_ok = false;
   if (!top.present("jack")) {
-    ck.error(0, 0, "jack", {},
-             "missing required block 'jack{ ... }': it holds max_number_of_channel, sample_rate and the "
-             "micro_N microphone blocks");
+    ck.out().add(0, 0, "jack", {},
+                 "missing required block 'jack{ ... }': it holds max_number_of_channel, sample_rate and the "
+                 "micro_N microphone blocks");
   } else if (const node* jb = top.get("jack")) {
     const int suggest = quiet_count(*jb, "max_number_of_channel", 8);
-    const scanned j =
-        ck.scan(*jb, "jack", {{"max_number_of_channel", false}, {"capture_buffer_size", false}, {"sample_rate", false}},
-                {{"micro_", true, suggest}});
+    const config::checked_block j =
+        scan(ck, *jb, "jack", {"max_number_of_channel", "capture_buffer_size", "sample_rate"},
+             {{"micro_", config::entry_kind::block, suggest}});
     const std::string channels_expected = "the number of microphones, an integer in [2, 64]";
     if (!j.present("max_number_of_channel")) {
       ck.missing(j, "max_number_of_channel", channels_expected);
@@ -441,15 +196,15 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
 
     std::map<int, vec3> mics;
     bool all_read = true;
-    for (const auto& [idx, mb] : j.items[0]) {
-      const std::string mpath = child_path("jack", mb->name);
+    for (const auto& [idx, mb] : j.numbered[0]) {
+      const std::string mpath = j.child_path(mb->name);
       if (channels_ok && idx > st.num_channels) {
         ck.entry_error(*mb, mpath,
                        "'" + mb->name + "' is beyond max_number_of_channel (" + std::to_string(st.num_channels) +
                            "): the microphones are micro_1 ... micro_" + std::to_string(st.num_channels));
         continue;
       }
-      const scanned m = ck.scan(*mb, mpath, {{"posx", false}, {"posy", false}, {"posz", false}}, {});
+      const config::checked_block m = scan(ck, *mb, mpath, {"posx", "posy", "posz"}, {});
       vec3 p;
       bool ok = true;
       const std::pair<const char*, double*> coords[] = {{"posx", &p.x}, {"posy", &p.y}, {"posz", &p.z}};
@@ -485,10 +240,10 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
     if (channels_ok) {
       for (int i = 1; i <= st.num_channels; ++i) {
         const std::string name = "micro_" + std::to_string(i);
-        if (j.items[0].count(i) != 0) continue;
+        if (j.numbered[0].count(i) != 0) continue;
         all_read = false;
         if (!j.present(name))
-          ck.missing_block(j, name,
+          ck.missing_entry(j, name,
                            "missing block '" + name + "{ posx: ... posy: ... posz: ... }': max_number_of_channel is " +
                                std::to_string(st.num_channels) + ", so micro_1 ... micro_" +
                                std::to_string(st.num_channels) + " are needed");
@@ -501,7 +256,7 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
 
   // --- array{} ---
   {
-    const scanned a = open("array", {{"origin", false}}, {});
+    const config::checked_block a = open("array", {"origin"}, {});
     int origin = 0;
     ck.choice(a, "origin", {"centroid", "config"}, origin);
     st.origin_is_centroid = origin == 0;
@@ -510,13 +265,13 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
   // --- refinement_count{} (paper) ---
   bool radii_ok = false;
   if (!top.present("refinement_count")) {
-    ck.error(0, 0, "refinement_count", {},
-             "missing required block 'refinement_count{ ... }': it holds refinement_distance_count and one "
-             "refinement_distance_N{ refinement_distance: ... } block per sphere radius");
+    ck.out().add(0, 0, "refinement_count", {},
+                 "missing required block 'refinement_count{ ... }': it holds refinement_distance_count and one "
+                 "refinement_distance_N{ refinement_distance: ... } block per sphere radius");
   } else if (const node* rb = top.get("refinement_count")) {
     const int suggest = quiet_count(*rb, "refinement_distance_count", 8);
-    const scanned r = ck.scan(*rb, "refinement_count", {{"refinement_distance_count", false}},
-                              {{"refinement_distance_", true, suggest}});
+    const config::checked_block r = scan(ck, *rb, "refinement_count", {"refinement_distance_count"},
+                                         {{"refinement_distance_", config::entry_kind::block, suggest}});
     const std::string count_expected = "the number of sphere radii, an integer in [1, 64]";
     int count = 0;
     bool count_ok = false;
@@ -551,7 +306,7 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
 
   // --- frames{} ---
   {
-    const scanned f = open("frames", {{"hop_ms", false}}, {});
+    const config::checked_block f = open("frames", {"hop_ms"}, {});
     const bool given = f.get("hop_ms") != nullptr;
     const bool hop_ok = ck.number(f, "hop_ms", st.hop_ms, positive(), "milliseconds between frames, > 0");
     if (rate_ok && frame_ok && hop_ok) {
@@ -578,23 +333,21 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
   // --- grid{} ---
   bool depth_ok = true;
   {
-    const scanned g = open("grid", {{"recursion_depth", false}}, {});
+    const config::checked_block g = open("grid", {"recursion_depth"}, {});
     depth_ok = ck.integer(g, "recursion_depth", st.recursion_depth, in_range(0, 6),
                           "icosahedron subdivisions, an integer in [0, 6]");
   }
 
   // --- propagation{} ---
   {
-    const scanned p = open("propagation", {{"speed_of_sound", false}}, {});
+    const config::checked_block p = open("propagation", {"speed_of_sound"}, {});
     ck.number(p, "speed_of_sound", st.speed_of_sound_m_s, in_range(200.0, 500.0), "m/s, in [200, 500]");
   }
 
   // --- filter{} ---
   {
-    const scanned f = open("filter",
-                          {{"band_low_hz", false}, {"band_high_hz", false}, {"noise_reduction", false},
-                           {"noise_subtraction", false}, {"reverb_rt60_s", false}},
-                          {});
+    const config::checked_block f =
+        open("filter", {"band_low_hz", "band_high_hz", "noise_reduction", "noise_subtraction", "reverb_rt60_s"}, {});
     const bool low_ok = ck.number(
         f, "band_low_hz", st.band_low_hz, [](double v) { return v >= 0.0; }, "Hz, >= 0");
     const bool high_ok = ck.number(f, "band_high_hz", st.band_high_hz, positive(), "Hz, > 0");
@@ -626,8 +379,7 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
 
   // --- beamformer{} ---
   {
-    const scanned b = open(
-        "beamformer", {{"domain", false}, {"weighting", false}, {"phat_beta", false}, {"interpolation", false}}, {});
+    const config::checked_block b = open("beamformer", {"domain", "weighting", "phat_beta", "interpolation"}, {});
     int domain = 0, weighting = 0;
     ck.choice(b, "domain", {"frequency", "time"}, domain);
     st.domain = domain == 0 ? beam_domain::frequency : beam_domain::time;
@@ -641,8 +393,7 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
 
   // --- activity{} ---
   {
-    const scanned a =
-        open("activity", {{"threshold_sigma", false}, {"floor_window_s", false}, {"floor_ratio", false}}, {});
+    const config::checked_block a = open("activity", {"threshold_sigma", "floor_window_s", "floor_ratio"}, {});
     ck.number(a, "threshold_sigma", st.activity_threshold_sigma, positive(), "standard deviations, > 0");
     ck.number(a, "floor_window_s", st.activity_floor_window_s, positive(), "seconds, > 0");
     ck.number(
@@ -651,7 +402,7 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
 
   // --- average{} ---
   {
-    const scanned a = open("average", {{"n", false}, {"l", false}}, {});
+    const config::checked_block a = open("average", {"n", "l"}, {});
     ck.integer(a, "n", st.average_frames, in_range(1, 1000), "frames, an integer in [1, 1000]");
     const bool l_ok = ck.integer(
         a, "l", st.average_points, [](int v) { return v >= 1; },
@@ -672,9 +423,9 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
 
   // --- sector_map{} ---
   {
-    const scanned m =
-        open("sector_map", {{"sectors", false}, {"alpha", false}, {"height_count", false}},
-             {{"height_", true,
+    const config::checked_block m =
+        open("sector_map", {"sectors", "alpha", "height_count"},
+             {{"height_", config::entry_kind::block,
                quiet_count(top.get("sector_map") ? *top.get("sector_map") : empty_block, "height_count", 3)}});
     ck.integer(m, "sectors", st.sectors, in_range(4, 360), "an integer in [4, 360]");
     ck.number(
@@ -685,10 +436,10 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
     if (m.present("height_count")) {
       count_ok =
           m.get("height_count") != nullptr && ck.integer(m, "height_count", count, in_range(1, 16), count_expected);
-    } else if (!m.items[0].empty()) {
+    } else if (!m.numbered[0].empty()) {
       ck.missing(m, "height_count", count_expected + ", needed with height_N blocks");
     }
-    if (m.present("height_count") || !m.items[0].empty()) {
+    if (m.present("height_count") || !m.numbered[0].empty()) {
       const numbered_values heights = read_numbered(ck, m, 0, "height_", "height", count_ok, count, "height_count",
                                                     in_range(-100.0, 100.0), "a height in metres, in [-100, 100]");
       const bool distinct = check_distinct(ck, heights, "height_", "height");
@@ -698,22 +449,12 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
 
   // --- tracker{} ---
   {
-    const scanned t = open("tracker",
-                           {{"enabled", false},
-                            {"potential_sources", false},
-                            {"particles", false},
-                            {"seed", false},
-                            {"max_sources", false},
-                            {"suppress_samples", false},
-                            {"direction_sigma_deg", false},
-                            {"inverse_distance_sigma", false},
-                            {"new_source_prior", false},
-                            {"confirm_frames", false},
-                            {"remove_after_s", false},
-                            {"reidentify_s", false},
-                            {"reidentify_deg", false},
-                            {"resample_threshold", false}},
-                           {});
+    const config::checked_block t =
+        open("tracker",
+             {"enabled", "potential_sources", "particles", "seed", "max_sources", "suppress_samples",
+              "direction_sigma_deg", "inverse_distance_sigma", "new_source_prior", "confirm_frames", "remove_after_s",
+              "reidentify_s", "reidentify_deg", "resample_threshold"},
+             {});
     tracker_settings& tr = st.tracker;
     int enabled = tr.enabled ? 0 : 1;
     ck.choice(t, "enabled", {"on", "off"}, enabled);
@@ -743,8 +484,9 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
   // --- jack_ports{} ---
   {
     const int n = channels_ok ? st.num_channels : 0;
-    const scanned p = open("jack_ports", {{"passthrough", false}},
-                           {{"input_", false, std::max(n, 1)}, {"output_", false, std::max(n, 1)}});
+    const config::checked_block p = open(
+        "jack_ports", {"passthrough"},
+        {{"input_", config::entry_kind::key, std::max(n, 1)}, {"output_", config::entry_kind::key, std::max(n, 1)}});
     int pass = 0;
     ck.choice(p, "passthrough", {"raw", "filtered"}, pass);
     st.passthrough_filtered = pass == 1;
@@ -754,8 +496,8 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
     for (const auto& [fam, prefix] : kinds) {
       auto& names = fam == 0 ? st.input_port_names : st.output_port_names;
       const std::string fallback = fam == 0 ? "in_" : "out_";
-      for (const auto& [idx, k] : p.items[fam]) {
-        const std::string kpath = child_path("jack_ports", k->name);
+      for (const auto& [idx, k] : p.numbered[fam]) {
+        const std::string kpath = p.child_path(k->name);
         if (channels_ok && idx > n)
           ck.entry_error(*k, kpath,
                          "'" + k->name + "' is beyond max_number_of_channel (" + std::to_string(n) +
@@ -764,14 +506,14 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
           ck.value_error(*k, kpath, "empty port name; expected a JACK port name");
       }
       for (int i = 1; i <= n; ++i) {
-        const auto it = p.items[fam].find(i);
-        const node* k = it == p.items[fam].end() || it->second->value.empty() ? nullptr : it->second;
+        const auto it = p.numbered[fam].find(i);
+        const node* k = it == p.numbered[fam].end() || it->second->value.empty() ? nullptr : it->second;
         const std::string name = k != nullptr ? k->value : fallback + std::to_string(i);
         const std::string label = prefix + std::to_string(i);
         if (const auto u = used.find(name); u != used.end()) {
           const node* blame = k != nullptr ? k : u->second.second;
           if (blame != nullptr)
-            ck.value_error(*blame, child_path("jack_ports", blame->name),
+            ck.value_error(*blame, p.child_path(blame->name),
                            "port name '" + name + "' is used by both " + u->second.first + " and " + label +
                                "; port names must be unique");
         } else {
@@ -782,7 +524,7 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
     }
   }
 
-  if (!ck.ok()) throw input_error(ck.take_problems());
+  problems.throw_if_any();
   return st;
 }
 

@@ -10,6 +10,8 @@
 #include <sstream>
 #include <utility>
 
+#include "earshot/core/diagnostics.hpp"
+
 namespace earshot::config {
 
 std::vector<const node*> node::find_all(const std::string& child_name) const {
@@ -68,7 +70,7 @@ std::string describe(const token& t) {
 
 class lexer {
  public:
-  lexer(const std::string& text, const std::string& file, std::vector<diagnostic>& problems)
+  lexer(const std::string& text, const std::string& file, diagnostics& problems)
       : text_(text), file_(file), problems_(problems) {}
 
   std::vector<token> run() {
@@ -123,12 +125,12 @@ class lexer {
     if (pos_ < text_.size() && text_[pos_] == '"') {
       advance();
     } else {
-      problems_.push_back({file_,
-                           t.line,
-                           t.column,
-                           {},
-                           "\"" + t.text,
-                           "unterminated string: a quoted value must end with '\"' on the same line"});
+      problems_.add({file_,
+                     t.line,
+                     t.column,
+                     {},
+                     "\"" + t.text,
+                     "unterminated string: a quoted value must end with '\"' on the same line"});
     }
     return t;
   }
@@ -153,12 +155,12 @@ class lexer {
       message += "; entries are separated by spaces or newlines";
     else
       message += "; values with such characters must be \"quoted\"";
-    problems_.push_back({file_, line, column, {}, run, message});
+    problems_.add({file_, line, column, {}, run, message});
   }
 
   const std::string& text_;
   const std::string& file_;
-  std::vector<diagnostic>& problems_;
+  diagnostics& problems_;
   std::size_t pos_ = 0;
   int line_ = 1, column_ = 1;
 };
@@ -167,7 +169,7 @@ class parser {
  public:
   static constexpr std::size_t max_depth = 64;
 
-  parser(std::vector<token> tokens, const std::string& file, std::vector<diagnostic>& problems)
+  parser(std::vector<token> tokens, const std::string& file, diagnostics& problems)
       : tokens_(std::move(tokens)), file_(file), problems_(problems) {}
 
   node run() {
@@ -213,7 +215,7 @@ class parser {
     while (open.size() > 1) {
       const node& b = open.back();
       if (!too_deep_)
-        problems_.push_back(
+        problems_.add(
             {file_, b.line, b.column, path_of(open, ""), {}, "block '" + b.name + "' is never closed: missing '}'"});
       close(open);
     }
@@ -306,12 +308,12 @@ class parser {
   }
 
   void report(const token& at, std::string path, std::string value, std::string message) {
-    problems_.push_back({file_, at.line, at.column, std::move(path), std::move(value), std::move(message)});
+    problems_.add({file_, at.line, at.column, std::move(path), std::move(value), std::move(message)});
   }
 
   std::vector<token> tokens_;
   const std::string& file_;
-  std::vector<diagnostic>& problems_;
+  diagnostics& problems_;
   bool too_deep_ = false;
 };
 
@@ -320,15 +322,10 @@ char lower(char c) { return static_cast<char>(std::tolower(static_cast<unsigned 
 }  // namespace
 
 node parse_text(const std::string& text, const std::string& file_name) {
-  std::vector<diagnostic> problems;
+  diagnostics problems(file_name);
   auto tokens = lexer(text, file_name, problems).run();
   node root = parser(std::move(tokens), file_name, problems).run();
-  if (!problems.empty()) {
-    std::stable_sort(problems.begin(), problems.end(), [](const diagnostic& a, const diagnostic& b) {
-      return std::pair(a.line, a.column) < std::pair(b.line, b.column);
-    });
-    throw input_error(std::move(problems));
-  }
+  problems.throw_if_any();
   return root;
 }
 
