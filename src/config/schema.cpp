@@ -189,7 +189,9 @@ void checker::missing(const checked_block& b, const std::string& name, const std
 
 void checker::missing_entry(const checked_block& b, const std::string& name, std::string message) {
   if (b.suggested.count(name) != 0) return;
-  out_.add(b.self->line, b.self->column, b.child_path(name), {}, std::move(message));
+  // Placed at the block that lacks it; an entry missing at the top level has no place in the file.
+  const bool top = b.path.empty();
+  out_.add(top ? 0 : b.self->line, top ? 0 : b.self->column, b.child_path(name), {}, std::move(message));
 }
 
 std::optional<double> checker::number_value(const node& key, const std::string& path, const std::string& expected,

@@ -174,9 +174,9 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
   bool channels_ok = false, rate_ok = true, frame_ok = true;
   bool mics_ok = false;
   if (!top.present("jack")) {
-    ck.out().add(0, 0, "jack", {},
-                 "missing required block 'jack{ ... }': it holds max_number_of_channel, sample_rate and the "
-                 "micro_N microphone blocks");
+    ck.missing_entry(top, "jack",
+                     "missing required block 'jack{ ... }': it holds max_number_of_channel, sample_rate and the "
+                     "micro_N microphone blocks");
   } else if (const node* jb = top.get("jack")) {
     const int suggest = quiet_count(*jb, "max_number_of_channel", 8);
     const config::checked_block j =
@@ -265,9 +265,9 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
   // --- refinement_count{} (paper) ---
   bool radii_ok = false;
   if (!top.present("refinement_count")) {
-    ck.out().add(0, 0, "refinement_count", {},
-                 "missing required block 'refinement_count{ ... }': it holds refinement_distance_count and one "
-                 "refinement_distance_N{ refinement_distance: ... } block per sphere radius");
+    ck.missing_entry(top, "refinement_count",
+                     "missing required block 'refinement_count{ ... }': it holds refinement_distance_count and one "
+                     "refinement_distance_N{ refinement_distance: ... } block per sphere radius");
   } else if (const node* rb = top.get("refinement_count")) {
     const int suggest = quiet_count(*rb, "refinement_distance_count", 8);
     const config::checked_block r = scan(ck, *rb, "refinement_count", {"refinement_distance_count"},

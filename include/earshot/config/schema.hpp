@@ -94,7 +94,7 @@ class checker {
   /// A required key that is absent: "missing required key 'name' in PATH; expected WHAT" (unless a misspelt
   /// name was already offered for it).
   void missing(const checked_block& b, const std::string& name, const std::string& expected);
-  /// A required entry that is absent, with a message of its own.
+  /// A required entry that is absent, with a message of its own; placed at the block (line 0 at the top level).
   void missing_entry(const checked_block& b, const std::string& name, std::string message);
 
   /// The value of a key as a number passing `ok`; reports "not a number" / "out of range; expected ...".
