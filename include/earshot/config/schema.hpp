@@ -81,8 +81,6 @@ class checker {
  public:
   explicit checker(diagnostics& out) : out_(out) {}
 
-  diagnostics& out() noexcept { return out_; }
-
   /// Sorts the children of `block` (at key path `path`) by `rule`, reporting every name the rule does not allow.
   checked_block check(const node& block, const std::string& path, const block_rule& rule);
   /// The checked form of an absent block: every entry absent, so every key takes its default.

@@ -22,7 +22,8 @@ struct diagnostic {
   std::string to_string() const;
 };
 
-/// A config, scene or input file is unusable. Carries every problem found, not just the first.
+/// A config, scene or input file is unusable. Carries every problem found, not just the first (readers of the
+/// brace syntax collect them with earshot::diagnostics, core/diagnostics.hpp, which caps the list).
 class input_error : public std::runtime_error {
  public:
   explicit input_error(std::vector<diagnostic> problems);
