@@ -13,13 +13,6 @@ using nlohmann::json;
 
 namespace {
 
-constexpr std::size_t max_value_chars = 40;
-
-std::string shorten(std::string s) {
-  if (s.size() > max_value_chars) s = s.substr(0, max_value_chars - 3) + "...";
-  return s;
-}
-
 bool finite(const json& v) { return v.is_number() && std::isfinite(v.get<double>()); }
 
 // "expected X", or "missing; expected X" when there is no value.
@@ -333,28 +326,9 @@ bool open_file(const std::string& path, std::ifstream& in, const char* what, pro
 
 }  // namespace
 
-void problem_list::add(int line, int column, std::string key_path, std::string value, std::string message) {
-  ++count_;
-  if (kept_.size() < max_kept)
-    kept_.push_back({file_, line, column, std::move(key_path), shorten(std::move(value)), std::move(message)});
-}
-
 void problem_list::add(int line, std::string key_path, const nlohmann::json* value, std::string message) {
   add(line, 0, std::move(key_path), value ? value->dump(-1, ' ', false, json::error_handler_t::replace) : "",
       std::move(message));
-}
-
-std::vector<diagnostic> problem_list::take() {
-  std::vector<diagnostic> out = std::move(kept_);
-  if (count_ > out.size())
-    out.push_back({file_, 0, 0, "", "", std::to_string(count_ - out.size()) + " more problems not listed"});
-  kept_.clear();
-  count_ = 0;
-  return out;
-}
-
-void problem_list::throw_if_any() {
-  if (!empty()) throw input_error(take());
 }
 
 std::optional<nlohmann::json> parse_json(std::string_view text, int line, const std::string& expected,

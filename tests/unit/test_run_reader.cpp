@@ -177,10 +177,11 @@ TEST(run_reader, the_problem_list_keeps_20_and_counts_the_rest) {
   EXPECT_EQ(r.count, 30u);
   ASSERT_EQ(r.problems.size(), io::problem_list::max_kept + 1);
   EXPECT_EQ(r.problems[19].line, 20);
-  EXPECT_EQ(r.problems[20].to_string(), "run.jsonl: 10 more problems not listed");
+  EXPECT_EQ(r.problems[20].to_string(), "run.jsonl: ... and 10 more problems");
   io::problem_list p("f");
   p.add(1, 2, "k", std::string(100, 'v'), "m");
-  EXPECT_EQ(p.take()[0].value, std::string(37, 'v') + "...") << "values are shortened";
+  EXPECT_EQ(p.take()[0].value, std::string(earshot::diagnostics::max_value_chars - 3, 'v') + "...")
+      << "values are shortened";
   EXPECT_TRUE(p.empty());
   EXPECT_NO_THROW(p.throw_if_any());
   p.add(0, "", nullptr, "m");
@@ -195,7 +196,7 @@ TEST(run_reader, very_deep_nesting_is_rejected_before_the_parser) {
   EXPECT_EQ(r.problems[0].line, 2);
   EXPECT_EQ(r.problems[0].column, static_cast<int>(head.size()) + io::max_nesting) << "the first bracket too many";
   EXPECT_NE(r.problems[0].message.find("nested deeper than 64"), std::string::npos) << r.problems[0].message;
-  EXPECT_EQ(r.problems[0].value.size(), 40u);
+  EXPECT_EQ(r.problems[0].value.size(), earshot::diagnostics::max_value_chars);
   // max_nesting levels are fine (the line's object is one); brackets inside strings do not count.
   const std::string ok = R"({"type":"frame","t":1,"active":true,"x":)" + std::string(io::max_nesting - 1, '[') +
                          std::string(io::max_nesting - 1, ']') + R"(,"s":")" + std::string(1000, '[') + "\\\"[\"}";

@@ -18,33 +18,20 @@
 #include <utility>
 #include <vector>
 
-#include "earshot/core/error.hpp"
+#include "earshot/core/diagnostics.hpp"
 #include "earshot/core/geometry.hpp"
 
 namespace earshot::io {
 
-/// The problems of one input file.
-class problem_list {
+/// The problems of one input file: the project's one collector (core/diagnostics.hpp), keeping the first 20.
+class problem_list : public diagnostics {
  public:
   static constexpr std::size_t max_kept = 20;
 
-  explicit problem_list(std::string file) : file_(std::move(file)) {}
-  /// `value` is shown as written (shortened to 40 characters).
-  void add(int line, int column, std::string key_path, std::string value, std::string message);
+  explicit problem_list(std::string file) : diagnostics(std::move(file), max_kept) {}
+  using diagnostics::add;
   /// `value` (may be null) is shown as JSON.
   void add(int line, std::string key_path, const nlohmann::json* value, std::string message);
-  bool empty() const noexcept { return count_ == 0; }
-  std::size_t count() const noexcept { return count_; }
-  const std::string& file() const noexcept { return file_; }
-  /// The kept problems, and "N more problems not listed" when some were not kept. Leaves the list empty.
-  std::vector<diagnostic> take();
-  /// Throws input_error with take() when there is any problem.
-  void throw_if_any();
-
- private:
-  std::string file_;
-  std::vector<diagnostic> kept_;
-  std::size_t count_ = 0;
 };
 
 /// Deepest nesting of arrays and objects accepted in a line or a truth file.
