@@ -115,10 +115,8 @@ srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
       half_taps_(8),
       row_(2 * max_lag_ * up_ + 2),
       num_points_(tdoa.num_points()),
-      mics_(s.mics_array_frame()),
-      samples_per_m_(s.sample_rate_hz / s.speed_of_sound_m_s) {
+      delays_(tdoa.model()) {
   if (row_ > 65535) throw std::invalid_argument("array too large for the lag table (more than 65535 upsampled lags)");
-  if (mics_.size() > max_mics) throw std::invalid_argument("more than 64 microphones");
   min_mass_ = static_cast<float>(std::max(1.0, noise_start_s * 1000.0 / s.hop_ms));
   if (subtract_) {
     noise_.assign(static_cast<std::size_t>(num_pairs_) * band_.count(), cfloat(0.0f, 0.0f));
@@ -357,10 +355,6 @@ void srp_frequency::recompute(energy_map& out) noexcept {
   for (std::size_t p = 0; p < num_points_; ++p) e[p] *= inv;
 }
 
-void srp_frequency::mic_delays(vec3 point, double* d) const noexcept {
-  for (std::size_t i = 0; i < mics_.size(); ++i) d[i] = norm(point - mics_[i]) * samples_per_m_;
-}
-
 void srp_frequency::point_spread() noexcept {
   // P(x) = sum_k a_k cos(2 pi k x / n) / sum_k a_k: the correlation a single coherent source leaves in a pair
   // whose bins carry the frame's weights, centred on its delay. On the upsampled lags x = j / up it is one real
@@ -385,8 +379,8 @@ void srp_frequency::point_spread() noexcept {
 }
 
 bool srp_frequency::suppress(vec3 point, float width_samples) noexcept {
-  double d[max_mics];
-  mic_delays(point, d);
+  double d[delay_model::max_mics];
+  delays_.delays(point, d);
   if (weighted_ && !psf_ready_) point_spread();
   for (int q = 0; q < num_pairs_; ++q) {
     const double centre = lag_position(d, q);
@@ -413,8 +407,8 @@ bool srp_frequency::suppress(vec3 point, float width_samples) noexcept {
 }
 
 float srp_frequency::energy_at(vec3 point) const noexcept {
-  double d[max_mics];
-  mic_delays(point, d);
+  double d[delay_model::max_mics];
+  delays_.delays(point, d);
   float acc = 0.0f;
   for (int q = 0; q < num_pairs_; ++q) {
     const double pos = lag_position(d, q);
@@ -442,8 +436,7 @@ srp_time::srp_time(const settings& s, const sphere_grid& grid)
       ifft_(static_cast<std::size_t>(s.frame_samples), static_cast<std::size_t>(s.num_channels) * phases),
       sum_(static_cast<std::size_t>(s.frame_samples)),
       num_points_(grid.num_points()),
-      mics_(s.mics_array_frame()),
-      samples_per_m_(s.sample_rate_hz / s.speed_of_sound_m_s) {
+      delays_(s) {
   shift_.resize(num_points_ * num_channels_);
   phase_.resize(num_points_ * num_channels_);
   for (std::size_t p = 0; p < num_points_; ++p)
@@ -452,11 +445,11 @@ srp_time::srp_time(const settings& s, const sphere_grid& grid)
 
 void srp_time::advances(vec3 point, std::int32_t* shift, std::uint8_t* phase) const noexcept {
   // Each channel is advanced by its delay beyond the earliest one, in whole samples and 1/8 sample phases.
-  double d[64];
-  const int m = std::min(num_channels_, 64);
+  double d[delay_model::max_mics];
+  delays_.delays(point, d);
+  const auto m = static_cast<int>(delays_.num_mics());
   double first = 1e300;
-  for (int i = 0; i < m; ++i)
-    first = std::min(first, d[i] = norm(point - mics_[static_cast<std::size_t>(i)]) * samples_per_m_);
+  for (int i = 0; i < m; ++i) first = std::min(first, d[i]);
   for (int i = 0; i < m; ++i) {
     const long eighths = std::lround((d[i] - first) * phases);
     shift[i] = static_cast<std::int32_t>(eighths / phases);
@@ -510,8 +503,8 @@ float srp_time::energy_from(const std::int32_t* shift, const std::uint8_t* phase
 }
 
 float srp_time::energy_at(vec3 point) const noexcept {
-  std::int32_t shift[64];
-  std::uint8_t phase[64];
+  std::int32_t shift[delay_model::max_mics];
+  std::uint8_t phase[delay_model::max_mics];
   advances(point, shift, phase);
   return energy_from(shift, phase);
 }

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace earshot {
 
@@ -13,27 +14,40 @@ std::vector<std::pair<int, int>> mic_pairs(int num_mics) {
   return pairs;
 }
 
-double delay_samples(vec3 point, vec3 mic, double speed_of_sound_m_s, double sample_rate_hz) noexcept {
-  return norm(point - mic) / speed_of_sound_m_s * sample_rate_hz;
+delay_model::delay_model(std::vector<vec3> mics, double speed_of_sound_m_s, double sample_rate_hz)
+    : mics_(std::move(mics)), samples_per_m_(sample_rate_hz / speed_of_sound_m_s) {
+  if (mics_.size() > max_mics) throw std::invalid_argument("more than 64 microphones");
 }
 
-tdoa_table::tdoa_table(const sphere_grid& grid, const std::vector<vec3>& mics, double speed_of_sound_m_s,
-                       double sample_rate_hz)
-    : num_points_(grid.num_points()), pairs_(mic_pairs(static_cast<int>(mics.size()))) {
+delay_model::delay_model(const settings& s)
+    : delay_model(s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz) {}
+
+double delay_model::physical_max() const noexcept {
+  double out = 0;
+  for (std::size_t i = 0; i < mics_.size(); ++i)
+    for (std::size_t j = i + 1; j < mics_.size(); ++j) out = std::max(out, norm(mics_[i] - mics_[j]) * samples_per_m_);
+  return out;
+}
+
+tdoa_table::tdoa_table(const sphere_grid& grid, const delay_model& model)
+    : model_(model),
+      num_points_(grid.num_points()),
+      pairs_(mic_pairs(static_cast<int>(model.num_mics()))),
+      physical_max_(model.physical_max()) {
   tau_.resize(num_points_ * pairs_.size());
-  std::vector<double> d(mics.size());
+  std::vector<double> d(model_.num_mics());
   for (std::size_t p = 0; p < num_points_; ++p) {
-    for (std::size_t m = 0; m < mics.size(); ++m)
-      d[m] = delay_samples(grid.points()[p], mics[m], speed_of_sound_m_s, sample_rate_hz);
+    model_.delays(grid.points()[p], d.data());
     for (std::size_t q = 0; q < pairs_.size(); ++q) {
       const double tau = d[static_cast<std::size_t>(pairs_[q].first)] - d[static_cast<std::size_t>(pairs_[q].second)];
       tau_[p * pairs_.size() + q] = static_cast<float>(tau);
       max_abs_ = std::max(max_abs_, std::abs(tau));
     }
   }
-  for (const auto& [i, j] : pairs_)
-    physical_max_ = std::max(physical_max_, norm(mics[static_cast<std::size_t>(i)] - mics[static_cast<std::size_t>(j)]) /
-                                                speed_of_sound_m_s * sample_rate_hz);
 }
+
+tdoa_table::tdoa_table(const sphere_grid& grid, const std::vector<vec3>& mics, double speed_of_sound_m_s,
+                       double sample_rate_hz)
+    : tdoa_table(grid, delay_model(mics, speed_of_sound_m_s, sample_rate_hz)) {}
 
 }  // namespace earshot

@@ -117,12 +117,12 @@ class srp_frequency final : public srp_beamformer {
   std::vector<float> noise_power_;  // num_channels x band bins: N_ii, the noise's power per channel
   double scale_ = 0;
   float noise_sigma_ = 0;
-  std::vector<float> psf_weight_;     // band bins: w(k) sum_{i<j} g_i g_j of the frame last processed
-  std::vector<float> psf_;            // its correlation at lags j / up_, j in [-psf_reach_, psf_reach_], peak 1
+  std::vector<float> psf_weight_;  // band bins: w(k) sum_{i<j} g_i g_j of the frame last processed
+  std::vector<float> psf_;         // its correlation at lags j / up_, j in [-psf_reach_, psf_reach_], peak 1
   int psf_reach_ = 0;
   bool psf_ready_ = false;
   std::unique_ptr<inverse_real_fft> psf_fft_;  // size up_ x frame_samples_, for psf_ (with noise reduction)
-  void point_spread() noexcept;       // psf_ from psf_weight_
+  void point_spread() noexcept;                // psf_ from psf_weight_
   inverse_real_fft ifft_;
   int max_lag_;                       // lags [-max_lag_, max_lag_] are kept
   int up_;                            // upsampling factor
@@ -134,16 +134,12 @@ class srp_frequency final : public srp_beamformer {
   std::vector<std::uint16_t> index_;  // num_pairs x num_points: upsampled lag index of each point's TDOA
   std::vector<float> frac_;           // num_pairs x num_points: its fractional part
   std::size_t num_points_;
-  std::vector<vec3> mics_;
-  double samples_per_m_;
+  delay_model delays_;                                     // for points between the grid's (energy_at, suppress)
   void cross_spectra(const spectra& in) noexcept;          // into ifft_.input(); sets scale_, noise_sigma_
   void cross_spectra_cleaned(const spectra& in) noexcept;  // the same with the noise cross-spectra removed
   void upsample() noexcept;                                // ifft_.output() -> upsampled_
   void point_spread_weights(const spectra& in) noexcept;   // psf_weight_ (with noise reduction)
-  static constexpr std::size_t max_mics = 64;
-  /// The point's delay to every microphone, in samples, into d[max_mics] (used by energy_at and suppress).
-  void mic_delays(vec3 point, double* d) const noexcept;
-  /// Position of pair q's TDOA on the upsampled lag axis, (d_i - d_j + max_lag_) * up_, from mic_delays().
+  /// Position of pair q's TDOA on the upsampled lag axis, (d_i - d_j + max_lag_) * up_, from delay_model::delays().
   double lag_position(const double* d, int q) const noexcept {
     const auto [i, j] = pairs_[static_cast<std::size_t>(q)];
     return (d[i] - d[j] + max_lag_) * up_;
@@ -165,8 +161,7 @@ class srp_time final : public srp_beamformer {
   std::vector<std::uint8_t> phase_;  // num_points x num_channels: fractional advance in 1/8 samples
   mutable std::vector<float> sum_;
   std::size_t num_points_;
-  std::vector<vec3> mics_;
-  double samples_per_m_;
+  delay_model delays_;
   double energy_scale_ = 0;
   float energy_from(const std::int32_t* shift, const std::uint8_t* phase) const noexcept;
   void advances(vec3 point, std::int32_t* shift, std::uint8_t* phase) const noexcept;
