@@ -11,9 +11,9 @@
 #include <random>
 #include <vector>
 
+#include "earshot/beam/potential.hpp"
 #include "earshot/beam/srp.hpp"
 #include "earshot/pipeline/pipeline.hpp"
-#include "earshot/track/potential.hpp"
 #include "earshot/track/tracker.hpp"
 
 using namespace earshot;

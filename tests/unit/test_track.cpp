@@ -13,12 +13,12 @@
 #include <string>
 #include <vector>
 
+#include "earshot/beam/potential.hpp"
 #include "earshot/beam/srp.hpp"
 #include "earshot/config/tree.hpp"
 #include "earshot/core/error.hpp"
 #include "earshot/io/json_lines.hpp"
 #include "earshot/pipeline/pipeline.hpp"
-#include "earshot/track/potential.hpp"
 #include "earshot/track/random.hpp"
 #include "earshot/track/tracker.hpp"
 #include "support.hpp"

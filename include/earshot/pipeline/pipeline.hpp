@@ -12,13 +12,13 @@
 #include <vector>
 
 #include "earshot/beam/grid.hpp"
+#include "earshot/beam/potential.hpp"
 #include "earshot/beam/srp.hpp"
 #include "earshot/beam/tdoa.hpp"
 #include "earshot/config/settings.hpp"
 #include "earshot/core/blocks.hpp"
 #include "earshot/dsp/front_end.hpp"
 #include "earshot/post/post.hpp"
-#include "earshot/track/potential.hpp"
 #include "earshot/track/tracker.hpp"
 
 namespace earshot {

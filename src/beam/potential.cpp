@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-#include "earshot/track/potential.hpp"
+#include "earshot/beam/potential.hpp"
 
 #include <algorithm>
 #include <cmath>
