@@ -35,15 +35,6 @@ double interpolation_kernel(double x, int half) {
 // Hann-windowed frames make neighbouring bins correlated: about 1.5 bins per independent one.
 constexpr double window_bin_correlation = 1.5;
 
-// Time constant of the noise cross-spectrum average: a fan or an air conditioner holds its cross-spectrum for
-// minutes, a talker or a test source that hops stays at one place for a second or less; 2 s averages ~80 frames
-// (estimation noise about 11 % of the noise's level per bin) and takes up only ~15-25 % of a source that stays
-// 0.6-1 s in one place while the presence detector misses it.
-constexpr double noise_cross_s = 2.0;
-// While the average fills (its weight below 0.5 s of frames), each frame counts at most 1/(0.5 s of frames): a
-// sound present from the first frame is not taken for noise at once, a fan there from the start is learnt in ~1 s.
-constexpr double noise_start_s = 0.5;
-
 constexpr float tiny = 1e-20f;
 
 }  // namespace
@@ -103,10 +94,8 @@ srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
       pairs_(tdoa.pairs()),
       band_(band_bins(s.band_low_hz, s.band_high_hz, s.frame_samples, s.sample_rate_hz)),
       beta_(weighting_exponent(s)),
-      subtract_(s.noise_reduction && s.noise_subtraction),
       weighted_(s.noise_reduction),
       weighting_(s),
-      noise_keep_(static_cast<float>(std::exp(-s.hop_ms / 1000.0 / noise_cross_s))),
       mag_(static_cast<std::size_t>(num_channels_) * num_bins_, 0.0f),
       root_(static_cast<std::size_t>(num_channels_) * num_bins_, 0.0f),
       ifft_(static_cast<std::size_t>(s.frame_samples), tdoa.num_pairs()),
@@ -117,13 +106,9 @@ srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
       num_points_(tdoa.num_points()),
       delays_(tdoa.model()) {
   if (row_ > 65535) throw std::invalid_argument("array too large for the lag table (more than 65535 upsampled lags)");
-  min_mass_ = static_cast<float>(std::max(1.0, noise_start_s * 1000.0 / s.hop_ms));
-  if (subtract_) {
-    noise_.assign(static_cast<std::size_t>(num_pairs_) * band_.count(), cfloat(0.0f, 0.0f));
-    mass_.assign(static_cast<std::size_t>(band_.count()), 0.0f);
-    rate_.assign(static_cast<std::size_t>(band_.count()), 0.0f);
+  if (s.noise_reduction && s.noise_subtraction) {
+    noise_.emplace(s, pairs_);
     residual_.assign(static_cast<std::size_t>(band_.count()), 0.0f);
-    noise_power_.assign(static_cast<std::size_t>(num_channels_) * band_.count(), 0.0f);
   }
   if (weighted_) {
     psf_weight_.assign(static_cast<std::size_t>(band_.count()), 0.0f);
@@ -152,7 +137,7 @@ srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
 }
 
 void srp_frequency::process(const spectra& in, energy_map& out) noexcept {
-  if (subtract_)
+  if (noise_)
     cross_spectra_cleaned(in);
   else
     cross_spectra(in);
@@ -195,32 +180,13 @@ void srp_frequency::cross_spectra_cleaned(const spectra& in) noexcept {
       r[k] = beta_ == 1.0 ? 1.0f : beta_ == 0.0 ? m[k] : std::pow(m[k], static_cast<float>(1.0 - beta_));
     }
   }
-  // The noise cross-spectrum is an average weighted by the bins' noise-only probability 1 - p, with exponential
-  // forgetting (2 s): rate = (1 - p) / max(total weight so far, 0.5 s of frames).
-  if (subtract_) {
-    const float* p = in.presence.data();
-    for (int k = band.first; k <= band.last; ++k) {
-      const auto b = static_cast<std::size_t>(k - band.first);
-      const float absent = std::clamp(1.0f - p[k], 0.0f, 1.0f);
-      mass_[b] = noise_keep_ * mass_[b] + absent;
-      rate_[b] = absent / std::max(mass_[b], min_mass_);
-    }
-    // The noise's own power per channel, averaged the same way: the coherence of its cross-spectra.
-    for (int c = 0; c < num_channels_; ++c) {
-      const float* m = mag_.data() + static_cast<std::size_t>(c) * num_bins;
-      float* np = noise_power_.data() + static_cast<std::size_t>(c) * band.count();
-      for (int k = band.first; k <= band.last; ++k) {
-        const auto b = static_cast<std::size_t>(k - band.first);
-        np[b] += rate_[b] * (m[k] * m[k] - np[b]);
-      }
-    }
-  }
+  noise_->begin_frame(in.presence.data(), mag_.data(), num_bins);
   // FFTW's c2r overwrites its input, so the bins outside the band are cleared every frame (measured: cheaper
   // than a plan with FFTW_PRESERVE_INPUT, which doubled the inverse transforms' time).
   cfloat* y = ifft_.input();
   std::memset(static_cast<void*>(y), 0, sizeof(cfloat) * static_cast<std::size_t>(num_bins) * num_pairs_);
   double s = 0, v = 0;
-  if (subtract_) std::fill(residual_.begin(), residual_.end(), 0.0f);
+  std::fill(residual_.begin(), residual_.end(), 0.0f);
   for (int q = 0; q < num_pairs_; ++q) {
     const auto [i, j] = pairs_[static_cast<std::size_t>(q)];
     const cfloat* xi = in.channel(i);
@@ -232,36 +198,20 @@ void srp_frequency::cross_spectra_cleaned(const spectra& in) noexcept {
     const float* ri = root_.data() + static_cast<std::size_t>(i) * num_bins;
     const float* rj = root_.data() + static_cast<std::size_t>(j) * num_bins;
     cfloat* yq = y + static_cast<std::size_t>(q) * num_bins;
-    cfloat* nq = subtract_ ? noise_.data() + static_cast<std::size_t>(q) * band.count() : nullptr;
-    const float* npi = subtract_ ? noise_power_.data() + static_cast<std::size_t>(i) * band.count() : nullptr;
-    const float* npj = subtract_ ? noise_power_.data() + static_cast<std::size_t>(j) * band.count() : nullptr;
+    const noise_cross_spectra::pair_estimate nq = noise_->pair(static_cast<std::size_t>(q));
     double sq = 0, vq = 0;
     for (int k = band.first; k <= band.last; ++k) {
       if (!(mi[k] > tiny) || !(mj[k] > tiny)) continue;
       cfloat c = xi[k] * std::conj(xj[k]);
       const float prod = mi[k] * mj[k];
       const float amp = gi[k] * gj[k] * ri[k] * rj[k];  // |W_i W_j*|
-      float norm = prod;
-      if (nq != nullptr) {
-        const auto b = static_cast<std::size_t>(k - band.first);
-        const cfloat learnt = nq[b];
-        nq[b] = learnt + rate_[b] * (c - learnt);  // learnt after use: this frame is cleaned by the previous estimate
-        // Only the significant part of the estimate is removed: an average of M frames of incoherent noise keeps
-        // a random cross-spectrum of squared coherence ~1/M, which removed from every frame would leave the
-        // same random pattern in all of them. Shrunk by max(0, 1 - 1 / (M coh^2)), M = 2 x the average's weight
-        // (the effective frame count of an exponential average): ~1 for a fan, ~0 for sensor noise.
-        // coh^2 M > 1 as |N|^2 M > own, so that one division serves (|N|^2 = norm(learnt)).
-        const float own = npi[b] * npj[b];
-        const float learnt2 = std::norm(learnt), weight = 2.0f * mass_[b] * learnt2;
-        const float keep = own > 0.0f && weight > own ? 1.0f - own / weight : 0.0f;
-        c -= learnt * keep;
-        const float learnt_abs = std::sqrt(learnt2);
-        norm = std::max(prod, keep * learnt_abs);
-        // What is left of a removed coherent noise fluctuates with one sign in every pair (a single power
-        // |F(k)|^2 drives them all), with a magnitude of about its expectation |N|: kept per bin for sigma. The
-        // noise is taken as fully coherent (one source: X_i X_j* = H_i H_j* |F|^2 in every frame).
-        residual_[b] += wt[k] * amp * std::min(1.0f, learnt_abs / norm);
-      }
+      const auto b = static_cast<std::size_t>(k - band.first);
+      const noise_cross_spectra::removal removed = nq.clean(b, c);
+      const float norm = std::max(prod, removed.keep * removed.learnt_abs);
+      // What is left of a removed coherent noise fluctuates with one sign in every pair (a single power |F(k)|^2
+      // drives them all), with a magnitude of about its expectation |N|: kept per bin for sigma. The noise is
+      // taken as fully coherent (one source: X_i X_j* = H_i H_j* |F|^2 in every frame).
+      residual_[b] += wt[k] * amp * std::min(1.0f, removed.learnt_abs / norm);
       if (!(amp > 0.0f)) continue;
       const cfloat yv = c * (wt[k] * amp / norm);
       yq[k] = yv;
@@ -277,11 +227,10 @@ void srp_frequency::cross_spectra_cleaned(const spectra& in) noexcept {
   // 4 (sum_q r_q)^2 per bin (r_q: the removed noise's share of Y_q, full coherence assumed) instead of the
   // random-phase 2 sum_q |Y_q|^2. Both are counted (an upper bound). Without a subtracted noise (r = 0) this is
   // the plain random-phase variance.
-  if (subtract_)
-    for (int k = band.first; k <= band.last; ++k) {
-      const double r = residual_[static_cast<std::size_t>(k - band.first)];
-      v += 2.0 * r * r;  // v is half the variance (see below)
-    }
+  for (int k = band.first; k <= band.last; ++k) {
+    const double r = residual_[static_cast<std::size_t>(k - band.first)];
+    v += 2.0 * r * r;  // v is half the variance (see below)
+  }
   scale_ = 2.0 * s;
   noise_sigma_ = scale_ > 0 ? static_cast<float>(std::sqrt(window_bin_correlation * 2.0 * v) / scale_) : 0.0f;
 }
@@ -333,8 +282,7 @@ void srp_frequency::upsample() noexcept {
 }
 
 cfloat srp_frequency::noise_cross_spectrum(std::size_t q, int k) const noexcept {
-  if (!subtract_ || k < band_.first || k > band_.last || q >= static_cast<std::size_t>(num_pairs_)) return {0.0f, 0.0f};
-  return noise_[q * static_cast<std::size_t>(band_.count()) + static_cast<std::size_t>(k - band_.first)];
+  return noise_ ? noise_->at(q, k) : cfloat(0.0f, 0.0f);
 }
 
 void srp_frequency::recompute(energy_map& out) noexcept {

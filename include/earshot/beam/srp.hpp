@@ -5,11 +5,8 @@
 //   Y_ij(k) = w(k) A_ij(k) (X_i X_j* - N_ij(k)) / max(|X_i||X_j|, |N_ij(k)|),
 //   A_ij(k) = g_i(k) g_j(k) (|X_i||X_j|)^(1 - beta)     (beta = 1: PHAT, 0: none, else PHAT-beta)
 // where g are the filter stage's band gains and w its SNR weights (1 without noise reduction). N_ij is the
-// stationary noise's cross-spectrum (filter.noise_subtraction, with noise reduction; else 0): a recursive average
-// of X_i X_j* with a 2 s time constant (a plain mean over at least the first 0.5 s), each frame counted by
-// 1 - p(k), p the noise reducer's presence decision (0 or 1); only its significant part is removed (shrunk by
-// max(0, 1 - 1 / (M coh^2)), M the average's effective frame count, coh its coherence), so that the random
-// cross-spectrum an average of sensor noise keeps is not removed from every frame.
+// significant part of the stationary noise's cross-spectrum (filter.noise_subtraction, with noise reduction; else
+// 0), learnt where the noise reducer finds noise only (dsp/noise_cross_spectra.hpp).
 // A coherent directional noise (a fan) puts the same X_i X_j* into every frame; removing its expectation before
 // the PHAT normalisation leaves a zero-mean residual (after normalisation slightly negative at the fan), which no
 // per-bin gain can do once PHAT has given every bin the same vote. The residual still fluctuates, with one sign
@@ -32,6 +29,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "earshot/beam/grid.hpp"
@@ -40,6 +38,7 @@
 #include "earshot/core/blocks.hpp"
 #include "earshot/dsp/fft.hpp"
 #include "earshot/dsp/front_end.hpp"
+#include "earshot/dsp/noise_cross_spectra.hpp"
 
 namespace earshot {
 
@@ -105,16 +104,11 @@ class srp_frequency final : public srp_beamformer {
   std::vector<std::pair<int, int>> pairs_;
   bin_range band_;
   double beta_;
-  bool subtract_;
-  bool weighted_;                   // filter.noise_reduction: the spectra carry SNR weights
-  spectral_weighting weighting_;    // without noise subtraction: the per-channel W_i, Y = W_i W_j*
-  float noise_keep_;                // per-frame retention of the noise cross-spectrum average
-  float min_mass_ = 1.0f;           // the update rate is at most 1 / min_mass_ (the start-up averages this many frames)
-  std::vector<float> mag_, root_;   // num_channels x num_bins: |X_i|, |X_i|^(1 - beta)
-  std::vector<cfloat> noise_;       // num_pairs x band bins: N_ij
-  std::vector<float> mass_, rate_;  // band bins: the average's total weight, and this frame's update rate
-  std::vector<float> residual_;     // band bins: sum over pairs of the removed noise's share of Y (for sigma)
-  std::vector<float> noise_power_;  // num_channels x band bins: N_ii, the noise's power per channel
+  bool weighted_;                             // filter.noise_reduction: the spectra carry SNR weights
+  spectral_weighting weighting_;              // without noise subtraction: the per-channel W_i, Y = W_i W_j*
+  std::optional<noise_cross_spectra> noise_;  // with noise subtraction: N_ij
+  std::vector<float> mag_, root_;             // num_channels x num_bins: |X_i|, |X_i|^(1 - beta)
+  std::vector<float> residual_;               // band bins: sum over pairs of the removed noise's share of Y (for sigma)
   double scale_ = 0;
   float noise_sigma_ = 0;
   std::vector<float> psf_weight_;  // band bins: w(k) sum_{i<j} g_i g_j of the frame last processed

@@ -18,8 +18,8 @@
 // w goes to spectra::weight, and a hard noise-only decision to spectra::presence (0: p < 0.1 and the frequency-
 // smoothed power below 2 lambda_n; 1 otherwise: noise_reducer.cpp says why hard); the beamformer multiplies each
 // pair's (PHAT-normalised) cross-spectrum by w and learns the stationary noise's cross-spectrum per pair where
-// spectra::presence is 0 (beam/srp.hpp). In: num_channels x num_bins spectra of one frame (one frame per hop).
-// process() is noexcept, allocation-free and real-time safe.
+// spectra::presence is 0 (dsp/noise_cross_spectra.hpp; beam/srp.hpp). In: num_channels x num_bins spectra of one
+// frame (one frame per hop). process() is noexcept, allocation-free and real-time safe.
 #pragma once
 
 #include <vector>
