@@ -24,7 +24,7 @@ const char* stage_name(stage s) noexcept {
 
 pipeline::pipeline(const settings& s)
     : settings_(s), grid_(s.radii_m, s.recursion_depth),
-      tdoa_(grid_, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz), stft_(s.num_channels, s.frame_samples),
+      tdoa_(grid_, delay_model(s)), stft_(s.num_channels, s.frame_samples),
       band_(s), refiner_(s, grid_), activity_(s), average_(s, grid_), sectors_(s, grid_), potential_(s, grid_), tracker_(s), spectra_(s.num_channels, s.frame_samples / 2 + 1),
       map_(grid_.num_points()) {
   if (s.domain == beam_domain::time)

@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: MIT
-// Grid, TDOA tables and the SRP beamformer (frequency and time domain) on exact point-source frames.
+// Grid, delay model and TDOA tables, the noise cross-spectrum estimator and the SRP beamformer (frequency and time
+// domain) on exact point-source frames.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -8,6 +9,7 @@
 #include "earshot/beam/grid.hpp"
 #include "earshot/beam/srp.hpp"
 #include "earshot/beam/tdoa.hpp"
+#include "earshot/dsp/noise_cross_spectra.hpp"
 #include "earshot/pipeline/pipeline.hpp"
 #include "earshot/post/post.hpp"
 #include "support.hpp"
@@ -71,12 +73,78 @@ TEST(tdoa, pairs_and_known_geometry) {
 }
 
 namespace {
-energy_map beam(const settings& s, const audio_frame& f, const sphere_grid& g, const tdoa_table& t) {
+/// One frame's band-filtered spectra (no noise reducer).
+spectra band_spectra(const settings& s, const audio_frame& f) {
   stft st(s.num_channels, s.frame_samples);
   band_filter bf(s);
   spectra sp(s.num_channels, s.frame_samples / 2 + 1);
   st.process(f, sp);
   bf.process(sp);
+  return sp;
+}
+}  // namespace
+
+TEST(tdoa, the_table_and_the_per_frame_code_share_one_delay_model) {
+  settings s = test::config("roman.conf");
+  s.noise_reduction = false;
+  const sphere_grid g(s.radii_m, 2);
+  const delay_model model(s);
+  const tdoa_table t(g, model);
+  ASSERT_EQ(model.num_mics(), static_cast<std::size_t>(s.num_channels));
+  EXPECT_EQ(t.model().samples_per_m(), model.samples_per_m());
+  double d[delay_model::max_mics];
+  for (std::size_t p = 0; p < g.num_points(); p += 13) {
+    model.delays(g.points()[p], d);
+    for (std::size_t q = 0; q < t.num_pairs(); ++q) {
+      const auto [i, j] = t.pairs()[q];
+      EXPECT_EQ(t.at(p, q), static_cast<float>(d[i] - d[j]));
+    }
+  }
+  // energy_at (between grid points, for the refinement) reads the map's value at a grid point.
+  const std::size_t idx = 1 * g.points_per_sphere() + 40;
+  const spectra sp = band_spectra(s, test::point_source_frame(s, g.points()[idx], 3, 30.0));
+  energy_map m(g.num_points());
+  srp_frequency b(s, t);
+  b.process(sp, m);
+  for (std::size_t p : {idx, std::size_t{5}, g.num_points() - 1})
+    EXPECT_NEAR(b.energy_at(g.points()[p]), m.values[p], 1e-5f);
+}
+
+TEST(noise_cross_spectra, learns_where_noise_only_and_removes_a_steady_cross_spectrum) {
+  settings s = test::config("roman.conf");
+  const auto pairs = mic_pairs(s.num_channels);
+  noise_cross_spectra n(s, pairs);
+  const bin_range band = n.band();
+  const int bins = s.frame_samples / 2 + 1, k = band.first + 3;
+  const auto b = static_cast<std::size_t>(k - band.first);
+  std::vector<float> mag(static_cast<std::size_t>(s.num_channels) * bins, 2.0f), presence(bins, 1.0f);
+  const cfloat steady(3.0f, -2.0f);  // |X_i X_j*| = |steady| with |X| = sqrt(|steady|)
+  std::fill(mag.begin(), mag.end(), std::sqrt(std::abs(steady)));
+  // Bins with a source present are not learnt.
+  n.begin_frame(presence.data(), mag.data(), bins);
+  cfloat c = steady;
+  n.pair(0).clean(b, c);
+  EXPECT_EQ(n.at(0, k), cfloat(0.0f, 0.0f));
+  EXPECT_EQ(c, steady);
+  // Noise only for 10 s (five time constants): the estimate converges on the steady cross-spectrum, and nearly all
+  // of it is removed.
+  std::fill(presence.begin(), presence.end(), 0.0f);
+  noise_cross_spectra::removal r{};
+  for (int frame = 0; frame < 200; ++frame) {
+    n.begin_frame(presence.data(), mag.data(), bins);
+    c = steady;
+    r = n.pair(0).clean(b, c);
+  }
+  EXPECT_LT(std::abs(n.at(0, k) - steady), 0.01f * std::abs(steady));
+  EXPECT_GT(r.keep, 0.95f);
+  EXPECT_NEAR(r.learnt_abs, std::abs(steady), 0.01f * std::abs(steady));
+  EXPECT_LT(std::abs(c), 0.05f * std::abs(steady));
+  EXPECT_EQ(n.at(0, band.last + 1), cfloat(0.0f, 0.0f));
+}
+
+namespace {
+energy_map beam(const settings& s, const audio_frame& f, const sphere_grid& g, const tdoa_table& t) {
+  const spectra sp = band_spectra(s, f);
   energy_map m(g.num_points());
   if (s.domain == beam_domain::time) {
     srp_time b(s, g);
