@@ -5,11 +5,8 @@
 //   Y_ij(k) = w(k) A_ij(k) (X_i X_j* - N_ij(k)) / max(|X_i||X_j|, |N_ij(k)|),
 //   A_ij(k) = g_i(k) g_j(k) (|X_i||X_j|)^(1 - beta)     (beta = 1: PHAT, 0: none, else PHAT-beta)
 // where g are the filter stage's band gains and w its SNR weights (1 without noise reduction). N_ij is the
-// stationary noise's cross-spectrum (filter.noise_subtraction, with noise reduction; else 0): a recursive average
-// of X_i X_j* with a 2 s time constant (a plain mean over at least the first 0.5 s), each frame counted by
-// 1 - p(k), p the noise reducer's presence decision (0 or 1); only its significant part is removed (shrunk by
-// max(0, 1 - 1 / (M coh^2)), M the average's effective frame count, coh its coherence), so that the random
-// cross-spectrum an average of sensor noise keeps is not removed from every frame.
+// significant part of the stationary noise's cross-spectrum (filter.noise_subtraction, with noise reduction; else
+// 0), learnt where the noise reducer finds noise only (dsp/noise_cross_spectra.hpp).
 // A coherent directional noise (a fan) puts the same X_i X_j* into every frame; removing its expectation before
 // the PHAT normalisation leaves a zero-mean residual (after normalisation slightly negative at the fan), which no
 // per-bin gain can do once PHAT has given every bin the same vote. The residual still fluctuates, with one sign
@@ -32,6 +29,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "earshot/beam/grid.hpp"
@@ -40,6 +38,7 @@
 #include "earshot/core/blocks.hpp"
 #include "earshot/dsp/fft.hpp"
 #include "earshot/dsp/front_end.hpp"
+#include "earshot/dsp/noise_cross_spectra.hpp"
 
 namespace earshot {
 
@@ -105,24 +104,19 @@ class srp_frequency final : public srp_beamformer {
   std::vector<std::pair<int, int>> pairs_;
   bin_range band_;
   double beta_;
-  bool subtract_;
-  bool weighted_;                   // filter.noise_reduction: the spectra carry SNR weights
-  spectral_weighting weighting_;    // without noise subtraction: the per-channel W_i, Y = W_i W_j*
-  float noise_keep_;                // per-frame retention of the noise cross-spectrum average
-  float min_mass_ = 1.0f;           // the update rate is at most 1 / min_mass_ (the start-up averages this many frames)
-  std::vector<float> mag_, root_;   // num_channels x num_bins: |X_i|, |X_i|^(1 - beta)
-  std::vector<cfloat> noise_;       // num_pairs x band bins: N_ij
-  std::vector<float> mass_, rate_;  // band bins: the average's total weight, and this frame's update rate
-  std::vector<float> residual_;     // band bins: sum over pairs of the removed noise's share of Y (for sigma)
-  std::vector<float> noise_power_;  // num_channels x band bins: N_ii, the noise's power per channel
+  bool weighted_;                             // filter.noise_reduction: the spectra carry SNR weights
+  spectral_weighting weighting_;              // without noise subtraction: the per-channel W_i, Y = W_i W_j*
+  std::optional<noise_cross_spectra> noise_;  // with noise subtraction: N_ij
+  std::vector<float> mag_, root_;             // num_channels x num_bins: |X_i|, |X_i|^(1 - beta)
+  std::vector<float> residual_;               // band bins: sum over pairs of the removed noise's share of Y (for sigma)
   double scale_ = 0;
   float noise_sigma_ = 0;
-  std::vector<float> psf_weight_;     // band bins: w(k) sum_{i<j} g_i g_j of the frame last processed
-  std::vector<float> psf_;            // its correlation at lags j / up_, j in [-psf_reach_, psf_reach_], peak 1
+  std::vector<float> psf_weight_;  // band bins: w(k) sum_{i<j} g_i g_j of the frame last processed
+  std::vector<float> psf_;         // its correlation at lags j / up_, j in [-psf_reach_, psf_reach_], peak 1
   int psf_reach_ = 0;
   bool psf_ready_ = false;
   std::unique_ptr<inverse_real_fft> psf_fft_;  // size up_ x frame_samples_, for psf_ (with noise reduction)
-  void point_spread() noexcept;       // psf_ from psf_weight_
+  void point_spread() noexcept;                // psf_ from psf_weight_
   inverse_real_fft ifft_;
   int max_lag_;                       // lags [-max_lag_, max_lag_] are kept
   int up_;                            // upsampling factor
@@ -134,16 +128,12 @@ class srp_frequency final : public srp_beamformer {
   std::vector<std::uint16_t> index_;  // num_pairs x num_points: upsampled lag index of each point's TDOA
   std::vector<float> frac_;           // num_pairs x num_points: its fractional part
   std::size_t num_points_;
-  std::vector<vec3> mics_;
-  double samples_per_m_;
+  delay_model delays_;                                     // for points between the grid's (energy_at, suppress)
   void cross_spectra(const spectra& in) noexcept;          // into ifft_.input(); sets scale_, noise_sigma_
   void cross_spectra_cleaned(const spectra& in) noexcept;  // the same with the noise cross-spectra removed
   void upsample() noexcept;                                // ifft_.output() -> upsampled_
   void point_spread_weights(const spectra& in) noexcept;   // psf_weight_ (with noise reduction)
-  static constexpr std::size_t max_mics = 64;
-  /// The point's delay to every microphone, in samples, into d[max_mics] (used by energy_at and suppress).
-  void mic_delays(vec3 point, double* d) const noexcept;
-  /// Position of pair q's TDOA on the upsampled lag axis, (d_i - d_j + max_lag_) * up_, from mic_delays().
+  /// Position of pair q's TDOA on the upsampled lag axis, (d_i - d_j + max_lag_) * up_, from delay_model::delays().
   double lag_position(const double* d, int q) const noexcept {
     const auto [i, j] = pairs_[static_cast<std::size_t>(q)];
     return (d[i] - d[j] + max_lag_) * up_;
@@ -165,8 +155,7 @@ class srp_time final : public srp_beamformer {
   std::vector<std::uint8_t> phase_;  // num_points x num_channels: fractional advance in 1/8 samples
   mutable std::vector<float> sum_;
   std::size_t num_points_;
-  std::vector<vec3> mics_;
-  double samples_per_m_;
+  delay_model delays_;
   double energy_scale_ = 0;
   float energy_from(const std::int32_t* shift, const std::uint8_t* phase) const noexcept;
   void advances(vec3 point, std::int32_t* shift, std::uint8_t* phase) const noexcept;
