@@ -18,6 +18,9 @@
 #include "earshot/eval/eval.hpp"
 #include "earshot/eval/suite.hpp"
 #include "earshot/run/json_lines_sink.hpp"
+#ifdef EARSHOT_HAVE_ROS
+#include "earshot/run/ros_sink.hpp"
+#endif
 #include "earshot/run/runner.hpp"
 #include "earshot/run/server_sink.hpp"
 #include "earshot/sim/scene.hpp"
@@ -41,6 +44,17 @@ nlohmann::json read_json_file(const std::string& path) {
 
 }  // namespace
 
+std::unique_ptr<frame_sink> ros_output(const run_args& a) {
+  if (!a.ros) return nullptr;
+#ifdef EARSHOT_HAVE_ROS
+  return std::make_unique<ros_sink>(ros_sink_options{a.ros_namespace, a.ros_frame_id, a.sector_maps});
+#else
+  throw input_error(diagnostic{"--ros", 0, 0, "", "",
+                               "this build has no ROS support (install libroscpp-dev libstd-msgs-dev "
+                               "libgeometry-msgs-dev libsensor-msgs-dev, or run scripts/setup.sh, and rebuild)"});
+#endif
+}
+
 int command_run(const run_args& a, const std::atomic<bool>& stop) {
   const settings s = load_settings(a.config);
   if (a.print_config) {
@@ -56,6 +70,8 @@ int command_run(const run_args& a, const std::atomic<bool>& stop) {
   opt.stop = &stop;
   json_lines_sink out(a.output);
   r.add_sink(out);
+  const std::unique_ptr<frame_sink> ros = ros_output(a);  // --ros
+  if (ros) r.add_sink(*ros);
   std::unique_ptr<net_server> server;  // --serve PORT
   std::unique_ptr<server_sink> serve;
   if (a.serve_port > 0) {

@@ -4,8 +4,11 @@
 #pragma once
 
 #include <atomic>
+#include <memory>
 #include <string>
 #include <vector>
+
+#include "earshot/run/sink.hpp"
 
 namespace earshot::cli {
 
@@ -14,6 +17,9 @@ struct run_args {
   bool jack = false, sector_maps = false, resample = false, realtime = false, print_config = false,
        no_progress = false;
   int serve_port = 0;
+  // --ros (docs/ros.md)
+  bool ros = false;
+  std::string ros_namespace = "/earshot/earshot", ros_frame_id = "earshot";
 };
 struct simulate_args {
   std::string config, scene, output, truth;
@@ -29,6 +35,10 @@ struct demo_args {
   std::string output_dir = "demo-output";
   bool realtime = false, no_view = false, no_serve = false;
 };
+
+/// --ros: the ROS 1 output (a started node), or nothing without --ros. Throws runtime_failure when no master
+/// answers, input_error when the build has no ROS support.
+std::unique_ptr<frame_sink> ros_output(const run_args& a);
 
 int command_run(const run_args& a, const std::atomic<bool>& stop);
 int command_simulate(const simulate_args& a);

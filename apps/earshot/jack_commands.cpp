@@ -19,6 +19,7 @@ namespace earshot::cli {
 
 int command_run_jack(const run_args& a, const settings& s, const std::atomic<bool>& stop) {
   runner r(s);  // the pipeline first: building it takes a while, and the ring would fill meanwhile
+  const std::unique_ptr<frame_sink> ros = ros_output(a);  // --ros: the node too (it registers with the master)
   jack_options jo;
   jo.server_name = a.jack_server;
   jo.connect = a.connect;
@@ -31,6 +32,7 @@ int command_run_jack(const run_args& a, const settings& s, const std::atomic<boo
   if (const char* slow = std::getenv("EARSHOT_TEST_SLOW_MS")) opt.test_slow_ms = std::max(0, std::atoi(slow));
   json_lines_sink out(a.output);
   r.add_sink(out);
+  if (ros) r.add_sink(*ros);
   std::unique_ptr<net_server> server;  // --serve PORT: served as a file run is
   std::unique_ptr<server_sink> serve;
   if (a.serve_port > 0) {

@@ -43,6 +43,11 @@ int main(int argc, char** argv) {
   run_cmd->add_flag("--no-progress", run.no_progress, "No progress on stderr");
   run_cmd->add_option("--serve", run.serve_port, "Serve the viewer and streams on this port");
   run_cmd->add_option("--bind", run.bind, "Address to serve on")->capture_default_str();
+  auto* ros_opt = run_cmd->add_flag("--ros", run.ros, "Publish on ROS 1 topics (ROS_MASTER_URI, ROS_IP; docs/ros.md)");
+  run_cmd->add_option("--ros-namespace", run.ros_namespace, "The ROS node's name and its topics' namespace")
+      ->capture_default_str()->needs(ros_opt);
+  run_cmd->add_option("--ros-frame-id", run.ros_frame_id, "header.frame_id of the stamped ROS messages")
+      ->capture_default_str()->needs(ros_opt);
 
   simulate_args sim;
   auto* sim_cmd = app.add_subcommand("simulate", "Render a simulated scene to a multichannel file and its truth");
