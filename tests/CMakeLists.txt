@@ -64,3 +64,7 @@ if(NOT EARSHOT_SANITIZE)
                    ${CMAKE_CURRENT_SOURCE_DIR}/golden/output_digests.txt)
   set_tests_properties(golden.output_digests PROPERTIES LABELS golden)
 endif()
+
+# The folders' include graph: each folder includes only folders below it (scripts/check_layers.sh).
+add_test(NAME structure.layers COMMAND ${PROJECT_SOURCE_DIR}/scripts/check_layers.sh)
+set_tests_properties(structure.layers PROPERTIES LABELS unit)

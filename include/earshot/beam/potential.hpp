@@ -28,7 +28,7 @@
 #include "earshot/beam/grid.hpp"
 #include "earshot/config/settings.hpp"
 #include "earshot/core/blocks.hpp"
-#include "earshot/post/post.hpp"
+#include "earshot/beam/peak.hpp"
 
 namespace earshot {
 

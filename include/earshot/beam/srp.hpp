@@ -37,8 +37,8 @@
 #include "earshot/config/settings.hpp"
 #include "earshot/core/blocks.hpp"
 #include "earshot/dsp/fft.hpp"
-#include "earshot/dsp/front_end.hpp"
-#include "earshot/dsp/noise_cross_spectra.hpp"
+#include "earshot/filter/band_pass.hpp"
+#include "earshot/filter/noise_cross_spectra.hpp"
 
 namespace earshot {
 

@@ -26,7 +26,7 @@
 #include "earshot/capture/frame_source.hpp"
 #include "earshot/capture/spsc_ring.hpp"
 #include "earshot/config/settings.hpp"
-#include "earshot/dsp/iir_bandpass.hpp"
+#include "earshot/filter/iir_bandpass.hpp"
 
 namespace earshot {
 

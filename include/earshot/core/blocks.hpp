@@ -74,4 +74,12 @@ struct located_point {
   }
 };
 
+/// Whether a frame holds a source (detect/activity.hpp).
+struct activity_result {
+  bool active = false;
+  float probability = 0.0f;  ///< smooth version of `active`, in [0, 1]
+  float snr = 0.0f;          ///< peak energy / noise sigma
+  float floor = 0.0f;        ///< adaptive floor of snr (0 until the floor window has filled)
+};
+
 }  // namespace earshot

@@ -17,8 +17,12 @@
 #include "earshot/beam/tdoa.hpp"
 #include "earshot/config/settings.hpp"
 #include "earshot/core/blocks.hpp"
-#include "earshot/dsp/front_end.hpp"
-#include "earshot/post/post.hpp"
+#include "earshot/dsp/stft.hpp"
+#include "earshot/filter/band_pass.hpp"
+#include "earshot/beam/peak.hpp"
+#include "earshot/detect/activity.hpp"
+#include "earshot/reduce/sector_maps.hpp"
+#include "earshot/reduce/two_step_average.hpp"
 #include "earshot/track/tracker.hpp"
 
 namespace earshot {

@@ -67,7 +67,7 @@
 
 #include "earshot/config/settings.hpp"
 #include "earshot/core/blocks.hpp"
-#include "earshot/track/potential.hpp"
+#include "earshot/beam/potential.hpp"
 #include "earshot/track/random.hpp"
 
 namespace earshot {

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-#include "earshot/dsp/noise_reducer.hpp"
+#include "earshot/filter/noise_reducer.hpp"
 
 #include <algorithm>
 #include <cmath>

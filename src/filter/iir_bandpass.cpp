@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-#include "earshot/dsp/iir_bandpass.hpp"
+#include "earshot/filter/iir_bandpass.hpp"
 
 #include <cmath>
 #include <stdexcept>

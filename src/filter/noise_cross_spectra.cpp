@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-#include "earshot/dsp/noise_cross_spectra.hpp"
+#include "earshot/filter/noise_cross_spectra.hpp"
 
 #include <algorithm>
 

@@ -18,7 +18,7 @@
 
 #include "earshot/config/settings.hpp"
 #include "earshot/core/blocks.hpp"
-#include "earshot/dsp/front_end.hpp"
+#include "earshot/filter/band_pass.hpp"
 
 namespace earshot {
 
