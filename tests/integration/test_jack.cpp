@@ -18,7 +18,7 @@
 #include <mutex>
 #include <thread>
 
-#include "earshot/dsp/iir_bandpass.hpp"
+#include "earshot/filter/iir_bandpass.hpp"
 #include "net_support.hpp"
 #include "support.hpp"
 

@@ -11,7 +11,7 @@
 #include <random>
 #include <vector>
 
-#include "earshot/dsp/iir_bandpass.hpp"
+#include "earshot/filter/iir_bandpass.hpp"
 #include "earshot/pipeline/pipeline.hpp"
 #include "support.hpp"
 #ifdef EARSHOT_HAVE_JACK

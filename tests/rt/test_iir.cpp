@@ -11,7 +11,7 @@
 #include <random>
 #include <vector>
 
-#include "earshot/dsp/iir_bandpass.hpp"
+#include "earshot/filter/iir_bandpass.hpp"
 
 using earshot::iir_bandpass;
 

@@ -9,9 +9,12 @@
 #include "earshot/beam/grid.hpp"
 #include "earshot/beam/srp.hpp"
 #include "earshot/beam/tdoa.hpp"
-#include "earshot/dsp/noise_cross_spectra.hpp"
+#include "earshot/filter/noise_cross_spectra.hpp"
 #include "earshot/pipeline/pipeline.hpp"
-#include "earshot/post/post.hpp"
+#include "earshot/beam/peak.hpp"
+#include "earshot/detect/activity.hpp"
+#include "earshot/reduce/sector_maps.hpp"
+#include "earshot/reduce/two_step_average.hpp"
 #include "support.hpp"
 
 using namespace earshot;

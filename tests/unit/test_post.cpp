@@ -2,7 +2,10 @@
 // Post-processing on hand-made maps: peak, activity detector, the paper's two-step average, sector maps (eq. 6).
 #include <gtest/gtest.h>
 
-#include "earshot/post/post.hpp"
+#include "earshot/beam/peak.hpp"
+#include "earshot/detect/activity.hpp"
+#include "earshot/reduce/sector_maps.hpp"
+#include "earshot/reduce/two_step_average.hpp"
 #include "support.hpp"
 
 using namespace earshot;

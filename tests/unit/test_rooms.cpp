@@ -11,8 +11,11 @@
 #include "earshot/beam/grid.hpp"
 #include "earshot/beam/srp.hpp"
 #include "earshot/beam/tdoa.hpp"
-#include "earshot/dsp/noise_reducer.hpp"
-#include "earshot/post/post.hpp"
+#include "earshot/filter/noise_reducer.hpp"
+#include "earshot/beam/peak.hpp"
+#include "earshot/detect/activity.hpp"
+#include "earshot/reduce/sector_maps.hpp"
+#include "earshot/reduce/two_step_average.hpp"
 #include "earshot/sim/scene.hpp"
 #include "support.hpp"
 
