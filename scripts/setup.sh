@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: MIT
 # Installs the Debian packages earshot needs, only those missing. A fast no-op when all are present.
-# Usage: scripts/setup.sh [core|full]   (core: build + tests of the pipeline; full adds jackd and chromium)
+# Usage: scripts/setup.sh [core|full]   (core: build + tests of the pipeline; full adds jackd, chromium and MQTT)
 # Then `npm ci` in viewer/ (three.js for the viewer, playwright-core for its browser test), skipped when
 # viewer/node_modules is newer than viewer/package-lock.json.
 set -euo pipefail
 level=${1:-full}
 core=(build-essential cmake pkg-config libgtest-dev libgmock-dev libbenchmark-dev libfftw3-dev libsndfile1-dev
       libsamplerate0-dev nlohmann-json3-dev libcli11-dev espeak-ng sox flac)
-full=(jackd2 libjack-jackd2-dev chromium)
+full=(jackd2 libjack-jackd2-dev chromium libmosquitto-dev mosquitto mosquitto-clients)
 pkgs=("${core[@]}")
 [ "$level" = full ] && pkgs+=("${full[@]}")
 missing=()

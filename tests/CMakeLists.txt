@@ -13,6 +13,9 @@ foreach(layer unit property golden integration rt)
     if(TARGET earshot_jack)
       target_link_libraries(test_${layer} PRIVATE earshot_jack)
     endif()
+    if(TARGET earshot_mqtt)  # tests/integration/test_mqtt.cpp drives the binary's --mqtt
+      target_compile_definitions(test_${layer} PRIVATE EARSHOT_HAVE_MQTT=1)
+    endif()
     target_compile_definitions(test_${layer} PRIVATE
       EARSHOT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
       EARSHOT_BINARY="$<TARGET_FILE:earshot>")

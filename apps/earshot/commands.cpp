@@ -18,6 +18,9 @@
 #include "earshot/eval/eval.hpp"
 #include "earshot/eval/suite.hpp"
 #include "earshot/run/json_lines_sink.hpp"
+#ifdef EARSHOT_HAVE_MQTT
+#include "earshot/run/mqtt_sink.hpp"
+#endif
 #include "earshot/run/runner.hpp"
 #include "earshot/run/server_sink.hpp"
 #include "earshot/sim/scene.hpp"
@@ -41,6 +44,21 @@ nlohmann::json read_json_file(const std::string& path) {
 
 }  // namespace
 
+std::unique_ptr<frame_sink> make_mqtt_sink(const run_args& a, const settings& s) {
+  if (a.mqtt.empty()) return nullptr;
+#ifdef EARSHOT_HAVE_MQTT
+  mqtt_options o;
+  o.prefix = a.mqtt_prefix;
+  o.cafile = a.mqtt_cafile;
+  return std::make_unique<mqtt_sink>(parse_mqtt_url(a.mqtt), s, o);
+#else
+  (void)s;
+  throw input_error(diagnostic{"", 0, 0, "--mqtt", a.mqtt,
+                               "this build has no MQTT support (install libmosquitto-dev, or run scripts/setup.sh, "
+                               "and rebuild)"});
+#endif
+}
+
 int command_run(const run_args& a, const std::atomic<bool>& stop) {
   const settings s = load_settings(a.config);
   if (a.print_config) {
@@ -54,8 +72,10 @@ int command_run(const run_args& a, const std::atomic<bool>& stop) {
   opt.sector_maps = a.sector_maps;
   opt.realtime = a.realtime;
   opt.stop = &stop;
+  const std::unique_ptr<frame_sink> mqtt = make_mqtt_sink(a, s);
   json_lines_sink out(a.output);
   r.add_sink(out);
+  if (mqtt) r.add_sink(*mqtt);
   std::unique_ptr<net_server> server;  // --serve PORT
   std::unique_ptr<server_sink> serve;
   if (a.serve_port > 0) {

@@ -4,15 +4,19 @@
 #pragma once
 
 #include <atomic>
+#include <memory>
 #include <string>
 #include <vector>
+
+#include "earshot/config/settings.hpp"
+#include "earshot/run/sink.hpp"
 
 namespace earshot::cli {
 
 struct run_args {
   std::string config, input, output = "-", jack_server, connect, bind = "127.0.0.1";
-  bool jack = false, sector_maps = false, resample = false, realtime = false, print_config = false,
-       no_progress = false;
+  std::string mqtt, mqtt_prefix, mqtt_cafile;  ///< --mqtt URL (docs/mqtt.md)
+  bool jack = false, sector_maps = false, resample = false, realtime = false, print_config = false, no_progress = false;
   int serve_port = 0;
 };
 struct simulate_args {
@@ -29,6 +33,11 @@ struct demo_args {
   std::string output_dir = "demo-output";
   bool realtime = false, no_view = false, no_serve = false;
 };
+
+/// The MQTT output for --mqtt (connected, its retained config published); null without --mqtt. Throws
+/// input_error for a malformed URL or prefix or a build without MQTT, runtime_failure when the broker cannot be
+/// reached. Made before the other sinks, so that a failed connection leaves no output file behind.
+std::unique_ptr<frame_sink> make_mqtt_sink(const run_args& a, const settings& s);
 
 int command_run(const run_args& a, const std::atomic<bool>& stop);
 int command_simulate(const simulate_args& a);

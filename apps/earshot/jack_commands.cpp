@@ -29,8 +29,10 @@ int command_run_jack(const run_args& a, const settings& s, const std::atomic<boo
   opt.stop = &stop;
   // Test hook: slow the processing thread down (milliseconds per frame) so the ring overflows.
   if (const char* slow = std::getenv("EARSHOT_TEST_SLOW_MS")) opt.test_slow_ms = std::max(0, std::atoi(slow));
+  const std::unique_ptr<frame_sink> mqtt = make_mqtt_sink(a, s);
   json_lines_sink out(a.output);
   r.add_sink(out);
+  if (mqtt) r.add_sink(*mqtt);
   std::unique_ptr<net_server> server;  // --serve PORT: served as a file run is
   std::unique_ptr<server_sink> serve;
   if (a.serve_port > 0) {

@@ -43,6 +43,13 @@ int main(int argc, char** argv) {
   run_cmd->add_flag("--no-progress", run.no_progress, "No progress on stderr");
   run_cmd->add_option("--serve", run.serve_port, "Serve the viewer and streams on this port");
   run_cmd->add_option("--bind", run.bind, "Address to serve on")->capture_default_str();
+  auto* mqtt_opt = run_cmd->add_option("--mqtt", run.mqtt,
+                                       "Also publish every line to this MQTT broker: mqtt://host[:port] or "
+                                       "mqtts://host[:port] (docs/mqtt.md)");
+  run_cmd->add_option("--mqtt-prefix", run.mqtt_prefix, "MQTT topic prefix (default: earshot/<array.name>)")
+      ->needs(mqtt_opt);
+  run_cmd->add_option("--mqtt-cafile", run.mqtt_cafile, "mqtts: CA certificates (PEM) to trust (default: the system's)")
+      ->needs(mqtt_opt);
 
   simulate_args sim;
   auto* sim_cmd = app.add_subcommand("simulate", "Render a simulated scene to a multichannel file and its truth");

@@ -2,6 +2,7 @@
 #include "earshot/config/settings.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <climits>
 #include <cmath>
@@ -501,10 +502,19 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
 
   // --- array{} ---
   {
-    const scanned a = open("array", {{"origin", false}}, {});
+    const scanned a = open("array", {{"origin", false}, {"name", false}}, {});
     int origin = 0;
     ck.choice(a, "origin", {"centroid", "config"}, origin);
     st.origin_is_centroid = origin == 0;
+    if (const node* n = a.get("name")) {
+      const bool word = !n->value.empty() && std::all_of(n->value.begin(), n->value.end(), [](char c) {
+        return std::isalnum(static_cast<unsigned char>(c)) != 0 || c == '_' || c == '-';
+      });
+      if (word)
+        st.array_name = n->value;
+      else
+        ck.value_error(*n, "array.name", "expected a word of letters, digits, '_' and '-' (it names MQTT topics)");
+    }
   }
 
   // --- refinement_count{} (paper) ---
@@ -812,7 +822,8 @@ std::string to_config_text(const settings& s) {
 
   o << "\n# Everything else; each key may be left out for its default.\n";
   o << "array{\n  origin: " << (s.origin_is_centroid ? "centroid" : "config")
-    << "  # centroid | config: where the array frame's origin is\n}\n";
+    << "  # centroid | config: where the array frame's origin is\n  name: " << s.array_name
+    << "  # names the MQTT topics earshot/<name>/...\n}\n";
   o << "frames{\n  hop_ms: " << num(s.hop_ms) << "  # ms between frames (" << s.hop_samples << " samples)\n}\n";
   o << "grid{\n  recursion_depth: " << s.recursion_depth << "  # icosahedron subdivisions: "
     << (s.recursion_depth >= 0 && s.recursion_depth <= 12 ? grid_points(1, s.recursion_depth) : 0)

@@ -50,6 +50,7 @@ struct settings {
 
   // array{}
   bool origin_is_centroid = true;  ///< array.origin: centroid|config
+  std::string array_name = "earshot";  ///< array.name: letters, digits, _ and - (MQTT topics: docs/mqtt.md)
   // frames{}
   double hop_ms = 50.0;  ///< frames.hop_ms
   int hop_samples = 2400;  ///< derived: round(hop_ms * sample_rate / 1000)
