@@ -136,14 +136,14 @@ mqtt_client::~mqtt_client() {
     // The last lines (stats, end: QoS 1) acknowledged, unless the broker is gone or stalled.
     std::unique_lock lock(mutex_);
     changed_.wait_for(lock, std::chrono::duration<double>(opt_.close_timeout_s),
-                      [this] { return pending_.empty() || !connected_; });
+                      [this] { return pending_.empty() || !connected_ || stalled_; });
     closing_ = true;
   }
   mosquitto_disconnect(mosq_);
   bool clean = false;
   {
     std::unique_lock lock(mutex_);
-    clean = changed_.wait_for(lock, std::chrono::seconds(1), [this] { return !connected_; });
+    clean = !stalled_ && changed_.wait_for(lock, std::chrono::seconds(1), [this] { return !connected_; });
   }
   // A broker that stopped reading may never take the DISCONNECT: then the network thread is cancelled.
   mosquitto_loop_stop(mosq_, !clean);
@@ -290,7 +290,7 @@ void mqtt_client::settle(double timeout_s) {
   auto no_frames = [this] {
     return std::none_of(pending_.begin(), pending_.end(), [](const auto& p) { return p.second == kind::frame; });
   };
-  changed_.wait_for(lock, std::chrono::duration<double>(timeout_s), no_frames);
+  changed_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return stalled_ || no_frames(); });
   for (auto it = pending_.begin(); it != pending_.end();) {
     if (it->second != kind::frame) {
       ++it;
