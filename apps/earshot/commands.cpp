@@ -21,6 +21,9 @@
 #ifdef EARSHOT_HAVE_ROS
 #include "earshot/run/ros_sink.hpp"
 #endif
+#ifdef EARSHOT_HAVE_MQTT
+#include "earshot/run/mqtt_sink.hpp"
+#endif
 #include "earshot/run/runner.hpp"
 #include "earshot/run/server_sink.hpp"
 #include "earshot/sim/scene.hpp"
@@ -44,14 +47,31 @@ nlohmann::json read_json_file(const std::string& path) {
 
 }  // namespace
 
-std::unique_ptr<frame_sink> ros_output(const run_args& a) {
+std::unique_ptr<frame_sink> ros_output(const run_args& a, const settings& s) {
   if (!a.ros) return nullptr;
 #ifdef EARSHOT_HAVE_ROS
-  return std::make_unique<ros_sink>(ros_sink_options{a.ros_namespace, a.ros_frame_id, a.sector_maps});
+  const std::string ns = a.ros_namespace.empty() ? "/earshot/" + s.array_name : a.ros_namespace;
+  return std::make_unique<ros_sink>(ros_sink_options{ns, a.ros_frame_id, a.sector_maps});
 #else
+  (void)s;
   throw input_error(diagnostic{"--ros", 0, 0, "", "",
                                "this build has no ROS support (install libroscpp-dev libstd-msgs-dev "
                                "libgeometry-msgs-dev libsensor-msgs-dev, or run scripts/setup.sh, and rebuild)"});
+#endif
+}
+
+std::unique_ptr<frame_sink> make_mqtt_sink(const run_args& a, const settings& s) {
+  if (a.mqtt.empty()) return nullptr;
+#ifdef EARSHOT_HAVE_MQTT
+  mqtt_options o;
+  o.prefix = a.mqtt_prefix;
+  o.cafile = a.mqtt_cafile;
+  return std::make_unique<mqtt_sink>(parse_mqtt_url(a.mqtt), s, o);
+#else
+  (void)s;
+  throw input_error(diagnostic{"", 0, 0, "--mqtt", a.mqtt,
+                               "this build has no MQTT support (install libmosquitto-dev, or run scripts/setup.sh, "
+                               "and rebuild)"});
 #endif
 }
 
@@ -68,10 +88,12 @@ int command_run(const run_args& a, const std::atomic<bool>& stop) {
   opt.sector_maps = a.sector_maps;
   opt.realtime = a.realtime;
   opt.stop = &stop;
+  const std::unique_ptr<frame_sink> mqtt = make_mqtt_sink(a, s);
   json_lines_sink out(a.output);
   r.add_sink(out);
-  const std::unique_ptr<frame_sink> ros = ros_output(a);  // --ros
+  const std::unique_ptr<frame_sink> ros = ros_output(a, s);  // --ros
   if (ros) r.add_sink(*ros);
+  if (mqtt) r.add_sink(*mqtt);
   std::unique_ptr<net_server> server;  // --serve PORT
   std::unique_ptr<server_sink> serve;
   if (a.serve_port > 0) {

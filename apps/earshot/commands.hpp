@@ -8,18 +8,19 @@
 #include <string>
 #include <vector>
 
+#include "earshot/config/settings.hpp"
 #include "earshot/run/sink.hpp"
 
 namespace earshot::cli {
 
 struct run_args {
   std::string config, input, output = "-", jack_server, connect, bind = "127.0.0.1";
-  bool jack = false, sector_maps = false, resample = false, realtime = false, print_config = false,
-       no_progress = false;
+  std::string mqtt, mqtt_prefix, mqtt_cafile;  ///< --mqtt URL (docs/mqtt.md)
+  bool jack = false, sector_maps = false, resample = false, realtime = false, print_config = false, no_progress = false;
   int serve_port = 0;
   // --ros (docs/ros.md)
   bool ros = false;
-  std::string ros_namespace = "/earshot/earshot", ros_frame_id = "earshot";
+  std::string ros_namespace, ros_frame_id = "earshot";  ///< namespace empty: /earshot/<array.name>
 };
 struct simulate_args {
   std::string config, scene, output, truth;
@@ -38,7 +39,12 @@ struct demo_args {
 
 /// --ros: the ROS 1 output (a started node), or nothing without --ros. Throws runtime_failure when no master
 /// answers, input_error when the build has no ROS support.
-std::unique_ptr<frame_sink> ros_output(const run_args& a);
+std::unique_ptr<frame_sink> ros_output(const run_args& a, const settings& s);
+
+/// The MQTT output for --mqtt (connected, its retained config published); null without --mqtt. Throws
+/// input_error for a malformed URL or prefix or a build without MQTT, runtime_failure when the broker cannot be
+/// reached. Made before the other sinks, so that a failed connection leaves no output file behind.
+std::unique_ptr<frame_sink> make_mqtt_sink(const run_args& a, const settings& s);
 
 int command_run(const run_args& a, const std::atomic<bool>& stop);
 int command_simulate(const simulate_args& a);

@@ -19,7 +19,7 @@ namespace earshot::cli {
 
 int command_run_jack(const run_args& a, const settings& s, const std::atomic<bool>& stop) {
   runner r(s);  // the pipeline first: building it takes a while, and the ring would fill meanwhile
-  const std::unique_ptr<frame_sink> ros = ros_output(a);  // --ros: the node too (it registers with the master)
+  const std::unique_ptr<frame_sink> ros = ros_output(a, s);  // --ros: the node too (it registers with the master)
   jack_options jo;
   jo.server_name = a.jack_server;
   jo.connect = a.connect;
@@ -30,9 +30,11 @@ int command_run_jack(const run_args& a, const settings& s, const std::atomic<boo
   opt.stop = &stop;
   // Test hook: slow the processing thread down (milliseconds per frame) so the ring overflows.
   if (const char* slow = std::getenv("EARSHOT_TEST_SLOW_MS")) opt.test_slow_ms = std::max(0, std::atoi(slow));
+  const std::unique_ptr<frame_sink> mqtt = make_mqtt_sink(a, s);
   json_lines_sink out(a.output);
   r.add_sink(out);
   if (ros) r.add_sink(*ros);
+  if (mqtt) r.add_sink(*mqtt);
   std::unique_ptr<net_server> server;  // --serve PORT: served as a file run is
   std::unique_ptr<server_sink> serve;
   if (a.serve_port > 0) {

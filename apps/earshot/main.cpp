@@ -12,9 +12,9 @@
 #include <iostream>
 
 #include "commands.hpp"
+#include "earshot/core/error.hpp"
 #include "jack_commands.hpp"
 #include "plot.hpp"
-#include "earshot/core/error.hpp"
 
 namespace {
 std::atomic<bool> stop_requested{false};
@@ -30,7 +30,8 @@ int main(int argc, char** argv) {
   run_args run;
   auto* run_cmd = app.add_subcommand("run", "Localize sound sources in a recording (or live from JACK)");
   run_cmd->add_option("--config", run.config, "Configuration file (brace syntax; see docs/config.md)")->required();
-  auto* input_opt = run_cmd->add_option("--input", run.input, "Multichannel WAV or FLAC file, one channel per microphone");
+  auto* input_opt =
+      run_cmd->add_option("--input", run.input, "Multichannel WAV or FLAC file, one channel per microphone");
   auto* jack_opt = run_cmd->add_flag("--jack", run.jack, "Capture live from the JACK audio server");
   input_opt->excludes(jack_opt);
   run_cmd->add_option("--jack-server", run.jack_server, "JACK server name (default: the usual one)");
@@ -44,10 +45,20 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--serve", run.serve_port, "Serve the viewer and streams on this port");
   run_cmd->add_option("--bind", run.bind, "Address to serve on")->capture_default_str();
   auto* ros_opt = run_cmd->add_flag("--ros", run.ros, "Publish on ROS 1 topics (ROS_MASTER_URI, ROS_IP; docs/ros.md)");
-  run_cmd->add_option("--ros-namespace", run.ros_namespace, "The ROS node's name and its topics' namespace")
-      ->capture_default_str()->needs(ros_opt);
+  run_cmd
+      ->add_option("--ros-namespace", run.ros_namespace,
+                   "The ROS node's name and its topics' namespace (default: /earshot/<array.name>)")
+      ->needs(ros_opt);
   run_cmd->add_option("--ros-frame-id", run.ros_frame_id, "header.frame_id of the stamped ROS messages")
-      ->capture_default_str()->needs(ros_opt);
+      ->capture_default_str()
+      ->needs(ros_opt);
+  auto* mqtt_opt = run_cmd->add_option("--mqtt", run.mqtt,
+                                       "Also publish every line to this MQTT broker: mqtt://host[:port] or "
+                                       "mqtts://host[:port] (docs/mqtt.md)");
+  run_cmd->add_option("--mqtt-prefix", run.mqtt_prefix, "MQTT topic prefix (default: earshot/<array.name>)")
+      ->needs(mqtt_opt);
+  run_cmd->add_option("--mqtt-cafile", run.mqtt_cafile, "mqtts: CA certificates (PEM) to trust (default: the system's)")
+      ->needs(mqtt_opt);
 
   simulate_args sim;
   auto* sim_cmd = app.add_subcommand("simulate", "Render a simulated scene to a multichannel file and its truth");
@@ -70,14 +81,17 @@ int main(int argc, char** argv) {
       "--suite", ev.suite, "Folder of scene files: render each for every --config, run it, score it, one table");
   eval_cmd->add_option("--scene", ev.scenes, "With --suite: only these scenes (file names without .scene), repeatable")
       ->needs(suite_opt);
-  eval_cmd->add_option("--work-dir", ev.work_dir,
-                       "With --suite: keep the renderings, truths and runs here (default: a temporary folder, removed)")
+  eval_cmd
+      ->add_option("--work-dir", ev.work_dir,
+                   "With --suite: keep the renderings, truths and runs here (default: a temporary folder, removed)")
       ->needs(suite_opt);
   suite_opt->excludes(truth_opt)->excludes(estimates_opt)->excludes(azimuth_opt);
 
   demo_args demo;
-  auto* demo_cmd = app.add_subcommand("demo", "The embedded default: the paper's third experiment, simulated and localized");
-  demo_cmd->add_option("--output-dir", demo.output_dir, "Where to keep the demo's audio, truth and output")->capture_default_str();
+  auto* demo_cmd =
+      app.add_subcommand("demo", "The embedded default: the paper's third experiment, simulated and localized");
+  demo_cmd->add_option("--output-dir", demo.output_dir, "Where to keep the demo's audio, truth and output")
+      ->capture_default_str();
   demo_cmd->add_flag("--realtime", demo.realtime, "Run at the speed of the audio");
   demo_cmd->add_flag("--no-view", demo.no_view, "No live terminal view");
   demo_cmd->add_flag("--no-serve", demo.no_serve, "Do not start the viewer server");

@@ -4,6 +4,7 @@
 // (matched by stamp), the stamps are start + t, and a master that goes away mid-run costs the run nothing.
 // Skipped when rosmaster/rostopic are not installed or the build has no ROS support.
 // Artefacts (scene, outputs, subscriber CSVs, ROS_HOME) go to <build>/test-artifacts/ros/.
+#include <cctype>
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -99,7 +100,7 @@ std::vector<std::vector<std::string>> csv_rows(const std::string& path) {
   std::ifstream f(path);
   std::string l;
   while (std::getline(f, l)) {
-    if (l.empty() || l[0] == '%') continue;  // the header line
+    if (l.empty() || !std::isdigit(static_cast<unsigned char>(l[0]))) continue;  // the header, rostopic's warnings
     std::vector<std::string> row;
     std::stringstream ss(l);
     std::string cell;
@@ -115,7 +116,7 @@ std::vector<nlohmann::json> json_rows(const std::string& path) {
   std::ifstream f(path);
   std::string l;
   while (std::getline(f, l))
-    if (!l.empty() && l[0] != '%' && l.find(',') != std::string::npos)
+    if (!l.empty() && std::isdigit(static_cast<unsigned char>(l[0])) && l.find(',') != std::string::npos)
       rows.push_back(nlohmann::json::parse(l.substr(l.find(',') + 1)));
   return rows;
 }
@@ -133,7 +134,7 @@ std::int64_t now_ns() {
 }
 
 TEST(ros, topics_match_the_output_file) {
-  if (!have_ros_tools()) GTEST_SKIP() << "rosmaster/rostopic not installed (scripts/setup.sh full)";
+  ASSERT_TRUE(have_ros_tools()) << "rosmaster/rostopic not installed (scripts/setup.sh full)";
   const std::string wav = scene_audio(artifacts, 6);
   ASSERT_FALSE(wav.empty()) << "earshot simulate failed";
   ros_master master("topics");
@@ -150,7 +151,7 @@ TEST(ros, topics_match_the_output_file) {
   const std::int64_t after_ns = now_ns();
   std::this_thread::sleep_for(500ms);
   for (pid_t p : {peak_sub, tracks_sub, info_sub}) stop(p, SIGINT);
-  if (run.err_text().find("no ROS support") != std::string::npos) GTEST_SKIP() << "this build has no ROS support";
+  ASSERT_EQ(run.err_text().find("no ROS support"), std::string::npos) << "this build has no ROS support";
   ASSERT_EQ(code, 0) << run.err_text();
 
   // The file, by frame index.
@@ -252,7 +253,7 @@ TEST(ros, topics_match_the_output_file) {
 }
 
 TEST(ros, master_gone_mid_run_costs_the_run_nothing) {
-  if (!have_ros_tools()) GTEST_SKIP() << "rosmaster/rostopic not installed (scripts/setup.sh full)";
+  ASSERT_TRUE(have_ros_tools()) << "rosmaster/rostopic not installed (scripts/setup.sh full)";
   const std::string wav = scene_audio(artifacts, 6);
   ASSERT_FALSE(wav.empty()) << "earshot simulate failed";
   ros_master master("gone");
@@ -264,7 +265,7 @@ TEST(ros, master_gone_mid_run_costs_the_run_nothing) {
   master.kill(SIGKILL);
   const auto killed = std::chrono::steady_clock::now();
   const int code = wait_run(run, 30);
-  if (run.err_text().find("no ROS support") != std::string::npos) GTEST_SKIP() << "this build has no ROS support";
+  ASSERT_EQ(run.err_text().find("no ROS support"), std::string::npos) << "this build has no ROS support";
   EXPECT_EQ(code, 0) << run.err_text();
   EXPECT_LT(std::chrono::steady_clock::now() - killed, 10s) << "the run ends at the end of its audio";
   std::vector<std::int64_t> ks;
@@ -286,7 +287,7 @@ TEST(ros, master_gone_mid_run_costs_the_run_nothing) {
 }
 
 TEST(ros, no_master_is_a_failure_before_the_run) {
-  if (!have_ros_tools()) GTEST_SKIP() << "rosmaster/rostopic not installed (scripts/setup.sh full)";
+  ASSERT_TRUE(have_ros_tools()) << "rosmaster/rostopic not installed (scripts/setup.sh full)";
   const std::string wav = scene_audio(artifacts, 6);
   ASSERT_FALSE(wav.empty()) << "earshot simulate failed";
   setenv("ROS_MASTER_URI", ("http://127.0.0.1:" + std::to_string(free_port())).c_str(), 1);
@@ -295,7 +296,7 @@ TEST(ros, no_master_is_a_failure_before_the_run) {
   fs::remove(artifacts + "/no_master.jsonl");
   served_run run(wav, artifacts + "/no_master", false, false, {"--ros"});
   const int code = wait_run(run, 30);
-  if (run.err_text().find("no ROS support") != std::string::npos) GTEST_SKIP() << "this build has no ROS support";
+  ASSERT_EQ(run.err_text().find("no ROS support"), std::string::npos) << "this build has no ROS support";
   EXPECT_EQ(code, 1) << run.err_text();
   EXPECT_NE(run.err_text().find("no ROS master answers at http://127.0.0.1:"), std::string::npos) << run.err_text();
   EXPECT_TRUE(run.lines().empty()) << "nothing written";
