@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// The earshot command-line program: run, simulate, eval, demo, plot, ports (DESIGN.md "Commands").
+// The earshot command-line program: run, simulate, eval, demo, plot, ports (docs/contracts.md "Commands").
 // Exit codes: 0 at a clean end (or SIGINT/SIGTERM handled), 2 for usage, config and input-file errors,
 // 1 for runtime failures.
 #include <unistd.h>

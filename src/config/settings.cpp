@@ -545,7 +545,7 @@ std::string to_config_text(const settings& s) {
   auto num = [](double v) { return format_number(v); };
   o << "# earshot configuration: the effective settings, every key written out (docs/config.md).\n";
   if (!s.source_file.empty()) o << "# Read from " << s.source_file << ".\n";
-  o << "\n# The paper's blocks (seed-paper.txt Fig. 2).\n";
+  o << "\n# The paper's blocks (docs/paper.md Fig. 2).\n";
   o << "jack{\n";
   o << "  max_number_of_channel: " << s.num_channels << "  # microphones\n";
   o << "  capture_buffer_size: " << s.frame_samples << "  # samples per analysis frame\n";

@@ -102,7 +102,7 @@ void noise_reducer::process(spectra& inout) noexcept {
     // stationary noise, decaying by the room's gamma per hop and normalised so that a sound held steady counts as
     // all tail. A room's reverberation holds most of a sustained sound's power beyond about 1 m (critical distance
     // about 0.8 m in a 90 m^3 office at RT60 0.5 s), and the frames overlap: only what a bin gains over its own
-    // recent past is taken as direct sound (docs/architecture.md, chain step 2, says what this was measured on).
+    // recent past is taken as direct sound (docs/decisions.md, "The chain" step 2, says what this was measured on).
     if (reverb_on_) reverb_[i] = reverb_decay_ * reverb_[i] + (1.0f - reverb_decay_) * excess_[i];
     // Decision-directed a-priori SNR (Ephraim & Malah): the previous frame's clean-power estimate and this
     // frame's excess over the noise. Taking most of it from the previous frame keeps the weight of a noise-only

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// Live capture against a real JACK server (../shared/recipes.md section 1): each test starts its own jackd with
+// Live capture against a real JACK server (docs/jack.md "Testing with a server"): each test starts its own jackd with
 // the dummy backend (no realtime, unique name, 48 kHz, period 512 — not the hop of 2400), runs `earshot run
 // --jack`, and plays simulated audio into it with tests/tools/jack_player, which also records earshot's
 // pass-through ports. Everything has a deadline; every child process is killed when a test ends.

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 // Shared by the headless-Chromium probes (viewer_probe.mjs, plot_probe.mjs): the failure line they print and the
 // launch of Debian's /usr/bin/chromium (or $EARSHOT_CHROMIUM) through playwright-core from viewer/node_modules,
-// with the flags of ../shared/recipes.md (software WebGL).
+// with the flags that give software WebGL as root in a container (no sandbox, SwiftShader, no /dev/shm use).
 import { createRequire } from 'node:module';
 import { existsSync } from 'node:fs';
 import { fileURLToPath } from 'node:url';

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// Live capture from the JACK audio server (paper section 3.1; DESIGN.md "Real time: threads only at the edges").
+// Live capture from the JACK audio server (paper section 3.1; docs/architecture.md "Data flow and threads").
 // - capture_path: what JACK's process callback does, without JACK types (so tests can drive it): copy the N
 //   input buffers into a preallocated spsc_ring (stamped with their arrival time, microseconds) and copy them to
 //   the N output ports: bit-exact, the same period, or band-passed (dsp/iir_bandpass.hpp) when the config's

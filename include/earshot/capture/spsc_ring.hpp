@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: MIT
-// A lock-free single-producer/single-consumer ring of multichannel float samples (DESIGN.md "Real time: threads
-// only at the edges"). Storage is planar: num_channels x capacity samples, plus one stamp per sample frame (its
+// A lock-free single-producer/single-consumer ring of multichannel float samples (docs/architecture.md
+// "Data flow and threads"). Storage is planar: num_channels x capacity samples, plus one stamp per sample frame (its
 // capture position and the time its block was pushed, in microseconds of the producer's clock). The capacity is
 // a power of two (the requested one rounded up) and fixed at construction; nothing allocates afterwards.
 // push() never blocks: a block that does not fit whole is dropped and its samples counted (atomic). The producer

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 // The effective, validated configuration of a run. Every key, its block and its default are documented in
 // docs/config.md; the paper's keys (blocks jack{} and refinement_count{}) are accepted exactly as written in
-// seed-paper.txt Fig. 2, and a file holding only those two blocks runs as it is.
+// docs/paper.md Fig. 2, and a file holding only those two blocks runs as it is.
 #pragma once
 
 #include <string>

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// The paper's brace syntax (seed-paper.txt Fig. 2, DESIGN.md section 1) parsed into a tree, with the place of every
+// The paper's brace syntax (docs/paper.md Fig. 2; docs/contracts.md) parsed into a tree, with the place of every
 // entry kept for error messages. Grammar:
 //   file    := entry*
 //   entry   := NAME '{' entry* '}'  |  NAME ':' VALUE

@@ -65,7 +65,7 @@ struct energy_map {
   float noise_sigma = 0.0f;
 };
 
-/// A position in the array frame with its derived angles (DESIGN.md coordinate frame).
+/// A position in the array frame with its derived angles (docs/contracts.md "Coordinate frame").
 struct located_point {
   vec3 position;
   double azimuth_deg = 0, elevation_deg = 0, distance_m = 0;

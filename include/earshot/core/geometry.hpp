@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// The one definition of earshot's coordinate frame (DESIGN.md section 1).
+// The one definition of earshot's coordinate frame (docs/contracts.md "Coordinate frame").
 // Array frame: metres, origin at the array centre (mean of the microphone positions unless the config says
 // otherwise), x forward, y left, z up. azimuth = atan2(y, x) in degrees, (-180, 180];
 // elevation = atan2(z, hypot(x, y)) in degrees; distance = Euclidean norm.

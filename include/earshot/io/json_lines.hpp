@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// JSON Lines output (DESIGN.md "Output"): one object per line, written with nlohmann::json, each line whole,
+// JSON Lines output (docs/contracts.md "Output"): one object per line, written with nlohmann::json, each line whole,
 // flushed per line when the destination is a pipe, socket or terminal. Frame, stats and end objects are built
 // here so every writer (file runs, JACK, the network stream) emits the same lines. Not real-time code.
 #pragma once

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// The HTTP server of `earshot run --serve` (DESIGN.md "Network"): GET / the viewer page (and its files),
+// The HTTP server of `earshot run --serve` (docs/contracts.md "Network"): GET / the viewer page (and its files),
 // GET /frames the frame lines as chunked application/x-ndjson, GET /events the viewer's compact stream
 // (Server-Sent Events: energies quantised to 8 bits, base64), GET /config the effective configuration and grid,
 // GET /health. One thread of its own, poll() over non-blocking sockets. publish() never waits for a client: each

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// The one explicit pipeline (DESIGN.md "Stages as value types, wired in one function"): for one analysis frame,
+// The one explicit pipeline (docs/architecture.md "Stages"): for one analysis frame,
 // stft -> band filter -> SRP (frequency or time domain) -> peak -> activity -> two-step average -> sector maps
 // -> potential sources -> tracker (track/potential.hpp, track/tracker.hpp; when tracker.enabled).
 // Deterministic; times each stage. process() is noexcept and allocation-free after construction (real-time
