@@ -43,8 +43,7 @@ std::string talker_scene_at(const std::string& position) {
 /// The first target: RT60 0.5 s, SNR 20 dB, one talker 1, 2 and 3 m away, roman6: median direction error
 /// of `estimate` <= 2 deg and a share of active frames within 10 deg of at least `share` (the estimate is null for
 /// the first n frames). At 3 m the talker stands 0.24 m from a wall, beyond the room's critical distance (about
-/// 0.8 m): the hardest of the 3 m places (1.8-1.9 deg; 3.0-3.3 deg before the precedence weighting and the 16 kHz
-/// band).
+/// 0.8 m): the hardest of the 3 m places (1.8-1.9 deg measured; docs/ACCURACY.md "Rooms").
 void talker_at_1_2_3_m(const std::string& dir, bool noise_reduction, double share) {
   for (const char* distance : {"1", "2", "3"}) {
     const std::string scene = talker_scene_at(std::string("azimuth: 40 elevation: 10 distance: ") + distance);

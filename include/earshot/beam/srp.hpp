@@ -12,7 +12,7 @@
 // per-bin gain can do once PHAT has given every bin the same vote. The residual still fluctuates, with one sign
 // in all pairs (one power |F(k)|^2 drives them), so the noise sigma adds 4 (sum_q r_q)^2 per bin (r_q = w A |N_q| /
 // max(|X_i||X_j|, |N_q|)): a removed fan does not pass the activity test on its residual. Without subtraction,
-// Y = W_i W_j* with the per-channel W_i = sqrt(w) g_i X_i / |X_i|^beta (the code path of before, as cheap).
+// Y = W_i W_j* with the per-channel W_i = sqrt(w) g_i X_i / |X_i|^beta (per channel, as cheap as one weighting per channel).
 // The cross-spectra go back to cross-correlations R_ij by inverse FFT (eq. 5), which
 // are upsampled around lag 0 by windowed-sinc interpolation; the energy of a point p is the sum over pairs of
 // R_ij at that point's TDOA tau_ij(p) (eq. 4 without its constant), read with linear interpolation on the
