@@ -164,9 +164,9 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
   // An absent block reads as an empty one, so every key takes its default.
   node empty_block;
   empty_block.is_block = true;
-  auto open = [&](const std::string& name, std::vector<std::string> keys,
-                  std::vector<config::numbered_rule> numbered) -> config::checked_block {
-    const config::block_rule rule{std::move(keys), {}, std::move(numbered)};
+  auto open = [&](const std::string& name, std::vector<std::string> keys, std::vector<config::numbered_rule> numbered,
+                  std::vector<std::string> blocks = {}) -> config::checked_block {
+    const config::block_rule rule{std::move(keys), std::move(blocks), std::move(numbered)};
     if (const node* b = top.get(name)) return ck.check(*b, name, rule);
     return ck.absent(name, rule);
   };
@@ -257,7 +257,7 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
 
   // --- array{} ---
   {
-    const config::checked_block a = open("array", {"origin", "name"}, {});
+    const config::checked_block a = open("array", {"origin", "name"}, {}, {"pose"});
     int origin = 0;
     ck.choice(a, "origin", {"centroid", "config"}, origin);
     st.origin_is_centroid = origin == 0;
@@ -269,6 +269,20 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
         st.array_name = n->value;
       else
         ck.value_error(*n, "array.name", "expected a word of letters, digits, '_' and '-' (it names MQTT topics)");
+    }
+    // pose{}: a given block (even empty) is a pose, so the output carries world positions.
+    if (const node* pb = a.get("pose")) {
+      const config::checked_block p =
+          scan(ck, *pb, a.child_path("pose"), {"posx", "posy", "posz", "yaw", "pitch", "roll"}, {});
+      const std::string metres = "m, in [-1000, 1000]", degrees = "degrees, in [-360, 360]";
+      bool ok = ck.number(p, "posx", st.pose_position_m.x, in_range(-1000.0, 1000.0), metres);
+      ok = ck.number(p, "posy", st.pose_position_m.y, in_range(-1000.0, 1000.0), metres) && ok;
+      ok = ck.number(p, "posz", st.pose_position_m.z, in_range(-1000.0, 1000.0), metres) && ok;
+      ok = ck.number(p, "yaw", st.pose_yaw_deg, in_range(-360.0, 360.0), degrees) && ok;
+      ok = ck.number(p, "pitch", st.pose_pitch_deg, in_range(-360.0, 360.0), degrees) && ok;
+      ok = ck.number(p, "roll", st.pose_roll_deg, in_range(-360.0, 360.0), degrees) && ok;
+      st.has_pose = ok;
+      st.array_pose = pose::from_euler_deg(st.pose_position_m, st.pose_yaw_deg, st.pose_pitch_deg, st.pose_roll_deg);
     }
   }
 
@@ -565,7 +579,15 @@ std::string to_config_text(const settings& s) {
   o << "\n# Everything else; each key may be left out for its default.\n";
   o << "array{\n  origin: " << (s.origin_is_centroid ? "centroid" : "config")
     << "  # centroid | config: where the array frame's origin is\n  name: " << s.array_name
-    << "  # names the MQTT topics earshot/<name>/...\n}\n";
+    << "  # names the MQTT topics earshot/<name>/...\n";
+  if (s.has_pose)
+    o << "  pose{ posx: " << num(s.pose_position_m.x) << " posy: " << num(s.pose_position_m.y)
+      << " posz: " << num(s.pose_position_m.z) << " yaw: " << num(s.pose_yaw_deg) << " pitch: " << num(s.pose_pitch_deg)
+      << " roll: " << num(s.pose_roll_deg)
+      << " }  # m, degrees: the array in the world, R = Rz(yaw) Ry(pitch) Rx(roll)\n";
+  else
+    o << "  # pose{ posx: 0 posy: 0 posz: 0 yaw: 0 pitch: 0 roll: 0 }  # m, degrees; absent: no world positions\n";
+  o << "}\n";
   o << "frames{\n  hop_ms: " << num(s.hop_ms) << "  # ms between frames (" << s.hop_samples << " samples)\n}\n";
   o << "grid{\n  recursion_depth: " << s.recursion_depth << "  # icosahedron subdivisions: "
     << (s.recursion_depth >= 0 && s.recursion_depth <= 12 ? grid_points(1, s.recursion_depth) : 0)

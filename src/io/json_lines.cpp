@@ -64,11 +64,21 @@ nlohmann::json point_json(const located_point& p) {
 
 namespace {
 std::atomic<std::uint64_t> frame_lines_built{0};
+
+// A point's json with its "world" object added when there is a pose.
+nlohmann::json located_json(const located_point& p, const pose* world) {
+  nlohmann::json j = point_json(p);
+  if (world != nullptr) {
+    const vec3 w = world->to_world(p.position);
+    j["world"] = {{"x", round_to(w.x, 1e-4)}, {"y", round_to(w.y, 1e-4)}, {"z", round_to(w.z, 1e-4)}};
+  }
+  return j;
+}
 }  // namespace
 
 std::uint64_t frame_json_count() noexcept { return frame_lines_built.load(std::memory_order_relaxed); }
 
-nlohmann::json frame_json(const frame_result& r, const sector_mapper* maps) {
+nlohmann::json frame_json(const frame_result& r, const sector_mapper* maps, const pose* world) {
   frame_lines_built.fetch_add(1, std::memory_order_relaxed);
   nlohmann::json j;
   j["type"] = "frame";
@@ -76,18 +86,18 @@ nlohmann::json frame_json(const frame_result& r, const sector_mapper* maps) {
   j["t"] = round_to(r.t_s, 1e-4);
   j["active"] = r.active;
   j["activity"] = round_to(r.activity.probability, 1e-3);
-  nlohmann::json peak = point_json(r.peak);
+  nlohmann::json peak = located_json(r.peak, world);
   peak["energy"] = round_to(r.peak_energy, 1e-5);
   peak["snr"] = round_to(r.activity.snr, 1e-2);
   j["peak"] = std::move(peak);
-  nlohmann::json refined = point_json(r.refined);
+  nlohmann::json refined = located_json(r.refined, world);
   refined["energy"] = round_to(r.refined_energy, 1e-5);
   j["refined"] = std::move(refined);
-  j["estimate"] = r.has_estimate ? point_json(r.estimate) : nlohmann::json(nullptr);
+  j["estimate"] = r.has_estimate ? located_json(r.estimate, world) : nlohmann::json(nullptr);
   nlohmann::json tracks = nlohmann::json::array();
   for (int i = 0; i < r.tracks.count; ++i) {
     const track& t = r.tracks.items[static_cast<std::size_t>(i)];
-    nlohmann::json jt = point_json(t.position);
+    nlohmann::json jt = located_json(t.position, world);
     jt["id"] = t.id;
     jt["vx"] = round_to(t.velocity_m_s.x, 1e-3);
     jt["vy"] = round_to(t.velocity_m_s.y, 1e-3);

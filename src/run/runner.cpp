@@ -86,7 +86,8 @@ run_summary runner::run(frame_source& source, const run_options& opt) {
     if (st == frame_source::status::end) break;
     if (st == frame_source::status::frame) {
       pipe_.process(frame, result);
-      const nlohmann::json j = frame_json(result, opt.sector_maps ? &pipe_.sectors() : nullptr);
+      const nlohmann::json j = frame_json(result, opt.sector_maps ? &pipe_.sectors() : nullptr,
+                                          settings_.has_pose ? &settings_.array_pose : nullptr);
       const std::string text = json_line_text(j);
       const frame_record record{result, pipe_, j, text};
       for (frame_sink* k : sinks_) k->frame(record);

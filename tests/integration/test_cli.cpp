@@ -125,6 +125,53 @@ TEST(cli, print_config_round_trips) {
   EXPECT_NE(out.find("hop_ms"), std::string::npos);
 }
 
+TEST(cli, a_pose_adds_world_positions_and_no_pose_adds_none) {
+  const auto dir = test::temp_dir("pose");
+  write_scene_audio(dir + "/in.wav", 1.5);
+  // roman.conf already holds an array{} block; the pose goes into it (a second array{} would be a duplicate).
+  std::string text = test::read_text(roman);
+  const std::string block = "array{\n  origin: centroid\n}\n";
+  const auto at = text.find(block);
+  ASSERT_NE(at, std::string::npos) << "roman.conf's array{} block changed; update this test";
+  text.replace(at, block.size(),
+               "array{\n  origin: centroid\n  name: left_head\n"
+               "  pose{ posx: 1.0 posy: 2.0 posz: 1.2 yaw: 30 pitch: -10 roll: 5 }\n}\n");
+  test::write_file(dir + "/posed.conf", text);
+  const pose q = pose::from_euler_deg({1.0, 2.0, 1.2}, 30, -10, 5);
+
+  ASSERT_EQ(test::run_command(test::earshot_cmd() + " run --config " + dir + "/posed.conf --input " + dir +
+                              "/in.wav --output " + dir + "/posed.jsonl"),
+            0);
+  const auto lines = read_lines(dir + "/posed.jsonl");
+  const auto expect_world = [&](const nlohmann::json& o, const std::string& what) {
+    ASSERT_TRUE(o.contains("world")) << what;
+    const vec3 p{o["x"].get<double>(), o["y"].get<double>(), o["z"].get<double>()};
+    const vec3 w{o["world"]["x"].get<double>(), o["world"]["y"].get<double>(), o["world"]["z"].get<double>()};
+    EXPECT_LE(norm(w - q.to_world(p)), 2e-4) << what;
+  };
+  int frames = 0, tracks = 0;
+  for (const auto& j : lines) {
+    if (j["type"] != "frame") continue;
+    ++frames;
+    expect_world(j["peak"], "peak");
+    expect_world(j["refined"], "refined");
+    if (!j["estimate"].is_null()) expect_world(j["estimate"], "estimate");
+    for (const auto& t : j["tracks"]) expect_world(t, "track"), ++tracks;
+  }
+  EXPECT_EQ(frames, 30);  // ceil((72000 - 4096) / 2400) + 1
+  EXPECT_GT(tracks, 0) << "the scene's source is tracked, so track objects are checked too";
+
+  std::string printed;
+  ASSERT_EQ(test::run_command(test::earshot_cmd() + " run --config " + dir + "/posed.conf --print-config", &printed),
+            0);
+  EXPECT_NE(printed.find("pose{ posx: 1 posy: 2 posz: 1.2 yaw: 30 pitch: -10 roll: 5 }"), std::string::npos) << printed;
+
+  ASSERT_EQ(test::run_command(test::earshot_cmd() + " run --config " + roman + " --input " + dir + "/in.wav --output " +
+                              dir + "/plain.jsonl"),
+            0);
+  EXPECT_EQ(test::read_text(dir + "/plain.jsonl").find("world"), std::string::npos) << "no pose, no world objects";
+}
+
 TEST(cli, bad_config_exits_2_naming_file_line_key_and_suggestion) {
   const auto dir = test::temp_dir("badcfg");
   test::write_file(dir + "/bad.conf",

@@ -113,6 +113,14 @@ void expect_same_settings(const settings& a, const settings& b) {
   EXPECT_EQ(a.passthrough_filtered, b.passthrough_filtered);
   EXPECT_EQ(a.radii_m, b.radii_m);
   EXPECT_EQ(a.origin_is_centroid, b.origin_is_centroid);
+  EXPECT_EQ(a.array_name, b.array_name);
+  EXPECT_EQ(a.has_pose, b.has_pose);
+  EXPECT_TRUE(same_vec(a.pose_position_m, b.pose_position_m));
+  EXPECT_EQ(a.pose_yaw_deg, b.pose_yaw_deg);
+  EXPECT_EQ(a.pose_pitch_deg, b.pose_pitch_deg);
+  EXPECT_EQ(a.pose_roll_deg, b.pose_roll_deg);
+  for (std::size_t i = 0; i < 3; ++i) EXPECT_TRUE(same_vec(a.array_pose.rotation[i], b.array_pose.rotation[i]));
+  EXPECT_TRUE(same_vec(a.array_pose.translation_m, b.array_pose.translation_m));
   EXPECT_EQ(a.hop_ms, b.hop_ms);
   EXPECT_EQ(a.hop_samples, b.hop_samples);
   EXPECT_EQ(a.recursion_depth, b.recursion_depth);
@@ -767,6 +775,59 @@ TEST(config, ranges_of_the_extra_blocks) {
                                         "filter{ band_high_hz: 24000 }\ngrid{ recursion_depth: 4 }\n"));
 }
 
+TEST(config, array_pose_is_read_with_defaults_and_ranges) {
+  const settings none = load_text(base_text);
+  EXPECT_FALSE(none.has_pose);
+  EXPECT_TRUE(same_vec(none.array_pose.to_world({1, 2, 3}), {1, 2, 3}));
+
+  const settings s = load_text(base_text + "array{ name: left_head pose{ posx: 1.0 posy: 2.0 posz: 1.2 yaw: 30 } }\n");
+  EXPECT_TRUE(s.has_pose);
+  EXPECT_EQ(s.array_name, "left_head");
+  EXPECT_TRUE(same_vec(s.pose_position_m, {1.0, 2.0, 1.2}));
+  EXPECT_EQ(s.pose_yaw_deg, 30.0);
+  EXPECT_EQ(s.pose_pitch_deg, 0.0);  // absent keys take 0
+  EXPECT_EQ(s.pose_roll_deg, 0.0);
+  const vec3 w = s.array_pose.to_world({1, 0, 0});
+  EXPECT_NEAR(w.x, 1.0 + std::sqrt(3.0) / 2.0, 1e-12);
+  EXPECT_NEAR(w.y, 2.5, 1e-12);
+  EXPECT_NEAR(w.z, 1.2, 1e-12);
+
+  // A given block is a pose, even an empty one: the output then carries world positions (the identity here).
+  const settings empty = load_text(base_text + "array{ pose{ } }\n");
+  EXPECT_TRUE(empty.has_pose);
+  EXPECT_TRUE(same_vec(empty.array_pose.to_world({1, 2, 3}), {1, 2, 3}));
+
+  // The edges of the ranges are accepted.
+  EXPECT_NO_THROW(
+      load_text(base_text + "array{ pose{ posx: -1000 posy: 1000 posz: 0 yaw: -360 pitch: 360 roll: 0 } }\n"));
+
+  struct bad {
+    std::string block, key_path, value, message_part;
+  };
+  for (const auto& c : std::vector<bad>{
+           {"array{ pose{ posx: 1000.5 } }", "array.pose.posx", "1000.5", "out of range; expected m, in [-1000, 1000]"},
+           {"array{ pose{ posy: -2000 } }", "array.pose.posy", "-2000", "[-1000, 1000]"},
+           {"array{ pose{ posz: up } }", "array.pose.posz", "up", "not a number"},
+           {"array{ pose{ yaw: 361 } }", "array.pose.yaw", "361", "out of range; expected degrees, in [-360, 360]"},
+           {"array{ pose{ pitch: -400 } }", "array.pose.pitch", "-400", "[-360, 360]"},
+           {"array{ pose{ roll: 1e3 } }", "array.pose.roll", "1e3", "[-360, 360]"},
+       }) {
+    SCOPED_TRACE(c.block);
+    const auto ps = problems_of(base_text + c.block + "\n");
+    ASSERT_EQ(ps.size(), 1u) << dump(ps);
+    const int column = static_cast<int>(c.block.rfind(" " + c.value)) + 2;
+    expect_problem(ps, 15, column, c.key_path, c.value, c.message_part);
+  }
+  // Names are checked as everywhere: a misspelt key gets a suggestion, a key where the block belongs is an error.
+  const auto misspelt = problems_of(base_text + "array{ pose{ yaww: 3 } }\n");
+  ASSERT_EQ(misspelt.size(), 1u) << dump(misspelt);
+  EXPECT_NE(problem_at(misspelt, "array.pose.yaww").message.find("did you mean 'yaw'?"), std::string::npos)
+      << dump(misspelt);
+  const auto as_key = problems_of(base_text + "array{ pose: 3 }\n");
+  ASSERT_EQ(as_key.size(), 1u) << dump(as_key);
+  EXPECT_EQ(as_key[0].key_path, "array.pose") << dump(as_key);
+}
+
 TEST(config, sector_heights_follow_the_count_idiom) {
   const auto missing = problems_of(base_text + "sector_map{ height_count: 2 height_1{ height: 1 } }\n");
   ASSERT_EQ(missing.size(), 1u) << dump(missing);
@@ -862,6 +923,9 @@ TEST(config, to_config_text_round_trips_roman) {
                            "floor_ratio: 1.5",
                            "origin: centroid"})
     EXPECT_NE(text.find(part), std::string::npos) << "missing '" << part << "' in:\n" << text;
+  // No pose: written as a comment, so the text reads back without one.
+  EXPECT_NE(text.find("  # pose{ posx: 0 posy: 0 posz: 0 yaw: 0 pitch: 0 roll: 0 }"), std::string::npos) << text;
+  EXPECT_FALSE(back.has_pose);
 }
 
 TEST(config, to_config_text_round_trips_non_default_values) {
@@ -892,7 +956,16 @@ TEST(config, to_config_text_round_trips_non_default_values) {
   s.passthrough_filtered = true;
   s.input_port_names = {"a b", "system:capture_2", "c", "d"};
   s.output_port_names = {"o1", "o2", "o3", "o#4"};
+  s.has_pose = true;
+  s.pose_position_m = {1.0 / 3.0, -2.5, 1.2};
+  s.pose_yaw_deg = 30.125;
+  s.pose_pitch_deg = -1e-3;
+  s.pose_roll_deg = 359;
+  s.array_pose = earshot::pose::from_euler_deg(s.pose_position_m, 30.125, -1e-3, 359);
   const std::string text = earshot::to_config_text(s);
+  EXPECT_NE(text.find("  pose{ posx: 0.3333333333333333 posy: -2.5 posz: 1.2 yaw: 30.125 pitch: -0.001 roll: 359 }"),
+            std::string::npos)
+      << text;
   const settings back = load_text(text);
   expect_same_settings(s, back);
   EXPECT_EQ(back.weighting, earshot::weighting_kind::none);  // expect_same_settings compares it; be explicit too

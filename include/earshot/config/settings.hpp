@@ -51,6 +51,12 @@ struct settings {
   // array{}
   bool origin_is_centroid = true;  ///< array.origin: centroid|config
   std::string array_name = "earshot";  ///< array.name: letters, digits, _ and - (MQTT topics: docs/mqtt.md)
+  bool has_pose = false;        ///< array.pose{} given (even empty): frame and track objects carry "world" positions
+  vec3 pose_position_m;         ///< array.pose.posx/posy/posz: the array origin in the world (m)
+  double pose_yaw_deg = 0.0;    ///< array.pose.yaw: about z (positive turns x towards y)
+  double pose_pitch_deg = 0.0;  ///< array.pose.pitch: then about the turned y
+  double pose_roll_deg = 0.0;   ///< array.pose.roll: then about the turned x
+  pose array_pose;              ///< derived from the six pose keys: world = R p + t (the identity without a pose)
   // frames{}
   double hop_ms = 50.0;  ///< frames.hop_ms
   int hop_samples = 2400;  ///< derived: round(hop_ms * sample_rate / 1000)

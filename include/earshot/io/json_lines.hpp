@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "earshot/core/geometry.hpp"
 #include "earshot/core/rounding.hpp"
 #include "earshot/pipeline/pipeline.hpp"
 
@@ -39,8 +40,9 @@ std::string json_line_text(const nlohmann::json& line);
 
 /// A point as {"x","y","z","azimuth","elevation","distance"}.
 nlohmann::json point_json(const located_point& p);
-/// The frame line; sector maps only when `maps` is given.
-nlohmann::json frame_json(const frame_result& r, const sector_mapper* maps);
+/// The frame line; sector maps only when `maps` is given; with a `world` pose, every position object (peak,
+/// refined, estimate, tracks) also carries "world": {"x","y","z"} = world->to_world(position), m.
+nlohmann::json frame_json(const frame_result& r, const sector_mapper* maps, const pose* world = nullptr);
 /// How many frame lines frame_json() has built in this process (a run builds each frame's line once).
 std::uint64_t frame_json_count() noexcept;
 
