@@ -151,7 +151,16 @@ TEST(viewer_browser, chromium_sees_the_source) {
   std::printf("browser: %.2f frames/s, reddest azimuth %.2f, sector max %d (az %.1f), webgl %s\n", rate,
               st["reddest_point_azimuth"].get<double>(), st["sector_max"]["sector"].get<int>(),
               st["sector_max"]["azimuth"].get<double>(), st["webgl"].dump().c_str());
-  EXPECT_NEAR(rate, 20.0, 2.0) << "frames arrive at the hop rate (50 ms)";
+  // Every frame the server sent while we watched reached the page, none skipped or dropped: what "the viewer
+  // keeps up with the hop rate" means, counted rather than timed.
+  EXPECT_EQ(r["window_frames_received"].get<int>(), r["window_frames_sent"].get<int>()) << text.substr(0, 400);
+  EXPECT_EQ(st["dropped_frames"].get<int>(), 0) << "frames skipped by the page";
+  EXPECT_GE(r["window_frames_received"].get<int>(), 20) << "a live stream while we watched";
+  // The wall-clock rate in the page (performance.now) is 20.0 +- 0.4 frames/s on an idle machine, but under
+  // `ctest -j2` the browser's main thread is descheduled and catches up in bursts (once measured outside
+  // 20 +- 2). This bound only says the stream is paced live (not a replay at full speed, not stalled).
+  EXPECT_GT(rate, 10.0) << "frames arrive at about the hop rate (50 ms)";
+  EXPECT_LT(rate, 40.0) << "frames arrive at about the hop rate (50 ms)";
   EXPECT_LT(angle_diff_deg(st["reddest_point_azimuth"].get<double>(), source_azimuth_deg), 10.0) << text.substr(0, 2000);
   EXPECT_EQ(st["sector_max"]["sector"].get<int>(), source_sector) << st["sector_max"].dump();
   EXPECT_TRUE(st["errors"].empty()) << st["errors"].dump();

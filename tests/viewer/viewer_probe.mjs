@@ -15,12 +15,13 @@ try {
   page.on('pageerror', (e) => console_errors.push(String(e)));
   await page.goto(url);
   await page.waitForFunction(() => window.earshot && window.earshot.frames_received >= 20, null, { timeout: 20000 });
-  const a = await page.evaluate(() => ({ n: window.earshot.frames_received, t: performance.now() }));
+  const a = await page.evaluate(() => ({ n: window.earshot.frames_received, f: window.earshot.last_frame, t: performance.now() }));
   await page.waitForTimeout(Number(watch_s) * 1000);
-  const b = await page.evaluate(() => ({ n: window.earshot.frames_received, t: performance.now() }));
+  const b = await page.evaluate(() => ({ n: window.earshot.frames_received, f: window.earshot.last_frame, t: performance.now() }));
   const s = await page.evaluate(() => JSON.parse(JSON.stringify(window.earshot)));
   await page.screenshot({ path: shot });
-  console.log(JSON.stringify({ ok: true, rate_fps: ((b.n - a.n) * 1000) / (b.t - a.t), state: s, console_errors }));
+  console.log(JSON.stringify({ ok: true, rate_fps: ((b.n - a.n) * 1000) / (b.t - a.t), window_frames_received: b.n - a.n,
+    window_frames_sent: b.f - a.f, state: s, console_errors }));
 } catch (e) {
   fail(String(e));
 } finally {
