@@ -35,3 +35,16 @@ if [ ! -f "$stamp" ] || [ "$viewer/package-lock.json" -nt "$stamp" ] || [ "$view
   echo "setup: npm ci in $viewer" >&2
   (cd "$viewer" && npm ci --no-audit --no-fund --loglevel=error)
 fi
+# The measured responses of a real array (docs/realdata.md) are not in the repository: check that they are where
+# the tests look (EARSHOT_REALDATA, else ../shared/realdata) and that they are the files the tests were made on.
+root="$(cd "$(dirname "$0")/.." && pwd)"
+realdata="${EARSHOT_REALDATA:-$root/../shared/realdata}"
+if [ "$level" = full ]; then
+  if [ ! -d "$realdata/polimi-ula32-office" ]; then
+    echo "setup: measured responses not found at $realdata/polimi-ula32-office: the realdata test will fail;" \
+         "set EARSHOT_REALDATA (docs/realdata.md)" >&2
+  elif ! (cd "$realdata" && sha256sum --quiet -c "$root/tests/golden/realdata.sha256" >/dev/null 2>&1); then
+    echo "setup: the files in $realdata/polimi-ula32-office differ from tests/golden/realdata.sha256" >&2
+    exit 1
+  fi
+fi

@@ -2,6 +2,13 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# Measured responses of a real array (docs/realdata.md). Their terms keep them out of the repository, so the
+# tests find them here: EARSHOT_REALDATA (cache or environment), else ../shared/realdata beside the checkout.
+set(EARSHOT_REALDATA "$ENV{EARSHOT_REALDATA}" CACHE PATH "folder that holds polimi-ula32-office/")
+if(NOT EARSHOT_REALDATA)
+  set(EARSHOT_REALDATA "${PROJECT_SOURCE_DIR}/../shared/realdata")
+endif()
+
 # One test program per layer; every TEST is visible to ctest through gtest_discover_tests.
 foreach(layer unit property golden integration rt)
   file(GLOB layer_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${layer}/*.cpp)
@@ -18,6 +25,7 @@ foreach(layer unit property golden integration rt)
     endif()
     target_compile_definitions(test_${layer} PRIVATE
       EARSHOT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+      EARSHOT_REALDATA_DIR="${EARSHOT_REALDATA}"
       EARSHOT_BINARY="$<TARGET_FILE:earshot>")
     add_dependencies(test_${layer} earshot)
     gtest_discover_tests(test_${layer} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${layer})

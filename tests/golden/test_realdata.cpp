@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// Measured impulse responses of a real array (../shared/realdata/polimi-ula32-office: a 32-microphone line,
+// Measured impulse responses of a real array (polimi-ula32-office, docs/realdata.md: a 32-microphone line,
 // 9 sources 0.3-0.9 m in front, office room): dry speech convolved with the responses of 8 microphones (every
 // second one: 0.42 m aperture), sensor noise added, localized by the pipeline. A line array measures only the
 // angle to its own axis and the distance, so those are scored. This is where distance on the concentric spheres
@@ -19,7 +19,7 @@ using namespace earshot;
 
 namespace {
 
-const std::string data_dir = std::string(EARSHOT_SOURCE_DIR) + "/../shared/realdata/polimi-ula32-office";
+const std::string data_dir = std::string(EARSHOT_REALDATA_DIR) + "/polimi-ula32-office";
 
 std::vector<std::vector<float>> read_channels(const std::string& path, const std::vector<int>& channels) {
   SF_INFO info{};
@@ -63,7 +63,8 @@ struct source_row {
 }  // namespace
 
 TEST(realdata, line_array_angle_and_distance_from_measured_responses) {
-  if (!std::filesystem::exists(data_dir + "/rir/source_1.wav")) GTEST_FAIL() << "missing " << data_dir;
+  if (!std::filesystem::exists(data_dir + "/rir/source_1.wav")) GTEST_FAIL() << "missing " << data_dir
+        << ": set EARSHOT_REALDATA to the folder that holds polimi-ula32-office/ (docs/realdata.md)";
   std::vector<int> mics;
   for (int i = 0; i < 16; i += 2) mics.push_back(i);  // channels 1, 3, ..., 15
   std::string conf = "jack{\n max_number_of_channel: 8\n capture_buffer_size: 4096\n sample_rate: 48000\n";
