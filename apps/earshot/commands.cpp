@@ -16,6 +16,7 @@
 #include "earshot/core/error.hpp"
 #include "earshot/default_config.hpp"
 #include "earshot/eval/eval.hpp"
+#include "earshot/eval/fused.hpp"
 #include "earshot/eval/suite.hpp"
 #include "earshot/run/json_lines_sink.hpp"
 #ifdef EARSHOT_HAVE_ROS
@@ -27,6 +28,7 @@
 #include "earshot/run/runner.hpp"
 #include "earshot/run/server_sink.hpp"
 #include "earshot/sim/scene.hpp"
+#include "fuse.hpp"
 #include "jack_commands.hpp"
 #include "serve.hpp"
 #include "terminal.hpp"
@@ -111,19 +113,9 @@ int command_run(const run_args& a, const std::atomic<bool>& stop) {
 int command_simulate(const simulate_args& a) {
   const settings s = load_settings(a.config);
   const sim::scene sc = sim::load_scene(a.scene);
+  if (!sc.arrays.empty()) return command_simulate_arrays(a.config, sc, a.output, a.truth);
   sim::rendering r = sim::render(sc, s);
-  // Samples are in physical units (a 0 dB source is unit RMS at 1 m); integer formats such as FLAC clip at +-1.
-  // Rather than write clipped audio, scale the whole rendering by one gain (invisible to PHAT) and record it.
-  float peak = 0.0f;
-  for (float v : r.interleaved) peak = std::max(peak, std::abs(v));
-  double gain = 1.0;
-  if (peak > 0.99f) {
-    gain = 0.9 / peak;
-    for (float& v : r.interleaved) v = static_cast<float>(v * gain);
-    std::cerr << "earshot simulate: peak " << peak << " would clip; scaled every channel by " << gain
-              << " (recorded as output_gain in the truth)\n";
-  }
-  r.truth["output_gain"] = gain;
+  r.truth["output_gain"] = fit_full_scale(r.interleaved);
   sim::write_audio(a.output, r.interleaved, r.num_channels, r.sample_rate_hz);
   std::ofstream t(a.truth);
   if (!t) throw runtime_failure("cannot create the truth file " + a.truth);
@@ -152,6 +144,18 @@ int command_eval(const eval_args& a) {
   const nlohmann::json truth = read_json_file(a.truth);
   std::ifstream est(a.estimates);
   if (!est) throw input_error(diagnostic{a.estimates, 0, 0, "", "", "cannot open the file (missing or unreadable)"});
+  if (eval::has_fused_lines(est)) {  // earshot fuse's output: positions in metres against the world truth
+    est.clear();
+    est.seekg(0);
+    eval::fused_options fo;
+    fo.truth_name = a.truth;
+    fo.estimates_name = a.estimates;
+    const eval::fused_report r = eval::evaluate_fused(truth, est, fo);
+    std::cout << (a.json ? r.to_json().dump(1) + "\n" : r.to_table());
+    return 0;
+  }
+  est.clear();
+  est.seekg(0);
   eval::options opt;
   if (!a.configs.empty()) opt.radii_m = load_settings(a.configs.front()).radii_m;
   opt.azimuth_only = a.azimuth_only;

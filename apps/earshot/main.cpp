@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// The earshot command-line program: run, simulate, eval, demo, plot, ports (docs/contracts.md "Commands").
+// The earshot command-line program: run, simulate, eval, demo, plot, ports, fuse (docs/contracts.md "Commands").
 // Exit codes: 0 at a clean end (or SIGINT/SIGTERM handled), 2 for usage, config and input-file errors,
 // 1 for runtime failures.
 #include <unistd.h>
@@ -13,6 +13,7 @@
 
 #include "commands.hpp"
 #include "earshot/core/error.hpp"
+#include "fuse.hpp"
 #include "jack_commands.hpp"
 #include "plot.hpp"
 
@@ -103,6 +104,23 @@ int main(int argc, char** argv) {
   plot_cmd->add_option("--output", plot.output, "HTML page to write (default with --png: DIR/report.html)");
   plot_cmd->add_option("--png", plot.png_dir, "Also write each figure as DIR/<figure>.png (headless Chromium)");
 
+  fuse_args fuse;
+  auto* fuse_cmd =
+      app.add_subcommand("fuse", "Fuse several arrays' tracks from an MQTT broker into world positions (docs/fuse.md)");
+  fuse_cmd->add_option("--mqtt", fuse.mqtt, "MQTT broker: mqtt://host[:port] or mqtts://host[:port]")->required();
+  fuse_cmd->add_option("--arrays", fuse.arrays, "The arrays' names (array.name), comma-separated: a,b[,c]")->required();
+  fuse_cmd->add_option("--output", fuse.output, "JSON Lines output file, - for standard output")->capture_default_str();
+  fuse_cmd->add_option("--mqtt-cafile", fuse.cafile, "mqtts: CA certificates (PEM) to trust (default: the system's)");
+  fuse_cmd->add_option("--tolerance-s", fuse.tolerance_s, "Largest stamp difference of frames fused together (s)")
+      ->capture_default_str();
+  fuse_cmd->add_option("--max-wait-s", fuse.max_wait_s, "Wall time a silent array is waited for (s)")
+      ->capture_default_str();
+  fuse_cmd
+      ->add_option("--direction-sigma-deg", fuse.direction_sigma_deg,
+                   "Floor of every array track's direction uncertainty (degrees)")
+      ->capture_default_str();
+  fuse_cmd->add_flag("--until-end", fuse.until_end, "Exit once every array has sent its end line");
+
   std::string ports_server;
   auto* ports_cmd = app.add_subcommand("ports", "List the JACK server's capture ports (for run --connect)");
   ports_cmd->add_option("--jack-server", ports_server, "JACK server name (default: the usual one)");
@@ -154,6 +172,7 @@ int main(int argc, char** argv) {
     }
     if (*demo_cmd) return command_demo(demo, stop_requested);
     if (*ports_cmd) return command_ports(ports_server);
+    if (*fuse_cmd) return command_fuse(fuse, stop_requested);
   } catch (const earshot::input_error& e) {
     for (const auto& p : e.problems()) std::cerr << "earshot: error: " << p.to_string() << "\n";
     return 2;

@@ -81,6 +81,31 @@ mqtt_url parse_mqtt_url(const std::string& url) {
   return u;
 }
 
+void mqtt_open(mosquitto*& mosq, const mqtt_url& url, const std::string& client_id, const std::string& cafile,
+               void* user, const std::function<void(mosquitto*)>& set_callbacks) {
+  library_init();
+  mosq = mosquitto_new(client_id.c_str(), true, user);
+  if (mosq == nullptr) throw runtime_failure("cannot create an MQTT client for " + url.text);
+  auto fail = [&](const std::string& why) {
+    mosquitto_loop_stop(mosq, true);
+    mosquitto_destroy(mosq);
+    mosq = nullptr;
+    throw runtime_failure("cannot connect to the MQTT broker at " + url.text + ": " + why);
+  };
+  set_callbacks(mosq);
+  mosquitto_reconnect_delay_set(mosq, reconnect_delay_s, reconnect_delay_max_s, true);
+  mosquitto_int_option(mosq, MOSQ_OPT_TCP_NODELAY, 1);
+  if (url.tls) {
+    const int rc = cafile.empty() ? mosquitto_int_option(mosq, MOSQ_OPT_TLS_USE_OS_CERTS, 1)
+                                  : mosquitto_tls_set(mosq, cafile.c_str(), nullptr, nullptr, nullptr, nullptr);
+    if (rc != MOSQ_ERR_SUCCESS) fail("TLS setup (CA file '" + cafile + "'): " + error_text(rc));
+  }
+  // The TCP (and TLS) connection synchronously, then the broker's answer (CONNACK) on the network thread.
+  const int rc = mosquitto_connect(mosq, url.host.c_str(), url.port, keepalive_s);
+  if (rc != MOSQ_ERR_SUCCESS) fail(error_text(rc));
+  if (mosquitto_loop_start(mosq) != MOSQ_ERR_SUCCESS) fail("cannot start the network thread");
+}
+
 mqtt_client::mqtt_client(const mqtt_url& url, const std::string& config_text, const std::string& array_name,
                          const mqtt_options& opt)
     : url_(url),
@@ -90,31 +115,18 @@ mqtt_client::mqtt_client(const mqtt_url& url, const std::string& config_text, co
   if (prefix_.empty() || prefix_.find_first_of("+#") != std::string::npos || prefix_.back() == '/')
     throw input_error(diagnostic{"", 0, 0, "--mqtt-prefix", prefix_,
                                  "a topic prefix must be non-empty, without the wildcards + and #, and not end in /"});
-  library_init();
   const std::string id = "earshot-" + array_name + "-" + std::to_string(::getpid());
-  mosq_ = mosquitto_new(id.c_str(), true, this);
-  if (mosq_ == nullptr) throw runtime_failure("cannot create an MQTT client for " + url_.text);
+  mqtt_open(mosq_, url_, id, opt_.cafile, this, [](mosquitto* m) {
+    mosquitto_connect_callback_set(m, &mqtt_client::connect_cb);
+    mosquitto_disconnect_callback_set(m, &mqtt_client::disconnect_cb);
+    mosquitto_publish_callback_set(m, &mqtt_client::publish_cb);
+  });
   auto fail = [this](const std::string& why) {
     mosquitto_loop_stop(mosq_, true);
     mosquitto_destroy(mosq_);
     mosq_ = nullptr;
     throw runtime_failure("cannot connect to the MQTT broker at " + url_.text + ": " + why);
   };
-  mosquitto_connect_callback_set(mosq_, &mqtt_client::connect_cb);
-  mosquitto_disconnect_callback_set(mosq_, &mqtt_client::disconnect_cb);
-  mosquitto_publish_callback_set(mosq_, &mqtt_client::publish_cb);
-  mosquitto_reconnect_delay_set(mosq_, reconnect_delay_s, reconnect_delay_max_s, true);
-  mosquitto_int_option(mosq_, MOSQ_OPT_TCP_NODELAY, 1);
-  if (url_.tls) {
-    const int rc = opt_.cafile.empty()
-                       ? mosquitto_int_option(mosq_, MOSQ_OPT_TLS_USE_OS_CERTS, 1)
-                       : mosquitto_tls_set(mosq_, opt_.cafile.c_str(), nullptr, nullptr, nullptr, nullptr);
-    if (rc != MOSQ_ERR_SUCCESS) fail("TLS setup (CA file '" + opt_.cafile + "'): " + error_text(rc));
-  }
-  // The TCP (and TLS) connection synchronously, then the broker's answer (CONNACK) on the network thread.
-  const int rc = mosquitto_connect(mosq_, url_.host.c_str(), url_.port, keepalive_s);
-  if (rc != MOSQ_ERR_SUCCESS) fail(error_text(rc));
-  if (mosquitto_loop_start(mosq_) != MOSQ_ERR_SUCCESS) fail("cannot start the network thread");
   {
     std::unique_lock lock(mutex_);
     changed_.wait_for(lock, std::chrono::duration<double>(opt_.connect_timeout_s), [this] { return connack_rc_ >= 0; });

@@ -493,7 +493,7 @@ rendering render(const scene& sc, const settings& s) {
   out.interleaved.assign(num_frames * num_mics, 0.0f);
   for (std::size_t m = 0; m < num_mics; ++m) {
     std::vector<float> noise;
-    if (noisy) noise = white_noise(num_frames, derive_seed(sc.seed, 1000 + m));
+    if (noisy) noise = white_noise(num_frames, derive_seed(sc.seed, sc.sensor_noise_stream + m));
     for (std::size_t n = 0; n < num_frames; ++n)
       out.interleaved[n * num_mics + m] = clean[m][n] + (noisy ? static_cast<float>(sigma * noise[n]) : 0.0f);
     clean[m].clear();

@@ -47,9 +47,9 @@ struct convolver {
 };
 
 struct segment {
-  vec3 position;       // array frame
-  std::size_t lo, hi;  // samples [lo, hi) of the emission
-  int key;             // impulse responses are shared between segments with the same key (>= 0)
+  vec3 position;          // array frame
+  std::size_t lo, hi;     // samples [lo, hi) of the emission
+  int key;                // impulse responses are shared between segments with the same key (>= 0)
   double centre_s = 0.0;  // path blocks: the block's centre (Hann window of +-block around it)
 };
 
@@ -143,15 +143,19 @@ room_spec resolve_room(const room_spec& room) {
   } else {
     // The decay of a given absorption: Eyring's estimate, lengthened until the measured T30 stops growing.
     const vec3 L = room.size_m;
-    const double eyring = r.absorption >= 1.0 ? 0.0
-                                              : 0.161 * L.x * L.y * L.z /
-                                                    (-2.0 * (L.x * L.y + L.x * L.z + L.y * L.z) * std::log(1.0 - r.absorption));
+    const double eyring =
+        r.absorption >= 1.0
+            ? 0.0
+            : 0.161 * L.x * L.y * L.z / (-2.0 * (L.x * L.y + L.x * L.z + L.y * L.z) * std::log(1.0 - r.absorption));
     r.decay_rt60_s = r.absorption >= 1.0 ? 0.0 : image_method_t30(L, r.absorption, 2.0 * eyring * room.tail_db / 60.0);
   }
   return r;
 }
 
 vec3 room_point(const room_spec& room, vec3 p) {
+  if (room.array_pitch_deg != 0.0 || room.array_roll_deg != 0.0)
+    return pose::from_euler_deg(room.array_position_m, room.array_yaw_deg, room.array_pitch_deg, room.array_roll_deg)
+        .to_world(p);
   const double yaw = room.array_yaw_deg * std::numbers::pi / 180.0;
   const double cy = std::cos(yaw), sy = std::sin(yaw);
   return room.array_position_m + vec3{cy * p.x - sy * p.y, sy * p.x + cy * p.y, p.z};
@@ -221,10 +225,10 @@ void add_reflections(const scene& sc, const source_spec& src, const std::vector<
   // The segments of the emission and the weight of each sample in its segment.
   std::vector<segment> segments;
   auto clip = [&](double t0, double t1) {
-    const auto lo = static_cast<std::size_t>(std::clamp(std::floor(t0 * fs), static_cast<double>(begin),
-                                                        static_cast<double>(end)));
-    const auto hi = static_cast<std::size_t>(std::clamp(std::ceil(t1 * fs) + 1.0, static_cast<double>(begin),
-                                                        static_cast<double>(end)));
+    const auto lo =
+        static_cast<std::size_t>(std::clamp(std::floor(t0 * fs), static_cast<double>(begin), static_cast<double>(end)));
+    const auto hi = static_cast<std::size_t>(
+        std::clamp(std::ceil(t1 * fs) + 1.0, static_cast<double>(begin), static_cast<double>(end)));
     return std::pair{lo, hi};
   };
   const std::size_t k = src.positions.size();

@@ -252,7 +252,8 @@ void read_source(config::checker& ck, const config::node& block, const std::stri
   sc.sources.push_back(std::move(src));
 }
 
-void read_room(config::checker& ck, const config::node& block, room_spec& room) {
+/// Reads room{}; returns the room.array_* entry that was given, if any (not allowed with array_N blocks).
+const config::node* read_room(config::checker& ck, const config::node& block, room_spec& room) {
   const auto e = check(ck, block, "scene.room",
                        {"size_x", "size_y", "size_z", "rt60", "rt60_formula", "absorption", "max_order", "tail_db",
                         "highpass_hz", "array_x", "array_y", "array_z", "array_yaw_deg", "motion_block_s"});
@@ -284,6 +285,50 @@ void read_room(config::checker& ck, const config::node& block, room_spec& room) 
   ck.number(e, "array_z", room.array_position_m.z, any, "a coordinate in m (room, from the floor)");
   ck.number(e, "array_yaw_deg", room.array_yaw_deg, any, "an angle in degrees");
   ck.number(e, "motion_block_s", room.motion_block_s, config::in_range(0.005, 1.0), "a time in s in [0.005, 1]");
+  for (const char* k : {"array_x", "array_y", "array_z", "array_yaw_deg"})
+    if (const auto* n = e.get(k)) return n;
+  return nullptr;
+}
+
+bool is_name(const std::string& v) {
+  return !v.empty() && std::all_of(v.begin(), v.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-';
+  });
+}
+
+/// array_N{ name posx posy posz yaw pitch roll config }: one array of a several-array scene.
+void read_array(config::checker& ck, const config::node& block, const std::string& path, int id,
+                const std::string& base_dir, scene& sc) {
+  const auto e = check(ck, block, path, {"name", "posx", "posy", "posz", "yaw", "pitch", "roll", "config"});
+  array_placement a;
+  a.id = id;
+  a.name = "array_" + std::to_string(id);
+  if (const auto* n = e.get("name")) {
+    if (is_name(n->value))
+      a.name = n->value;
+    else
+      ck.value_error(*n, path + ".name", "not a name; expected letters, digits, _ and - (the config's array.name)");
+    for (const auto& other : sc.arrays)
+      if (other.name == a.name)
+        ck.value_error(*n, path + ".name",
+                       "the name of array_" + std::to_string(other.id) + " too; expected a name of its own");
+  }
+  const std::string metres = "a coordinate in m (world frame)", degrees = "an angle in degrees, within +-360";
+  const auto any = config::any_number();
+  ck.number(e, "posx", a.position_m.x, any, metres);
+  ck.number(e, "posy", a.position_m.y, any, metres);
+  ck.number(e, "posz", a.position_m.z, any, metres);
+  ck.number(e, "yaw", a.yaw_deg, config::in_range(-360.0, 360.0), degrees);
+  ck.number(e, "pitch", a.pitch_deg, config::in_range(-360.0, 360.0), degrees);
+  ck.number(e, "roll", a.roll_deg, config::in_range(-360.0, 360.0), degrees);
+  if (const auto* n = e.get("config")) {
+    std::filesystem::path p(n->value);
+    if (p.is_relative() && !base_dir.empty()) p = std::filesystem::path(base_dir) / p;
+    a.config = p.string();
+    if (!std::filesystem::is_regular_file(p))
+      ck.value_error(*n, path + ".config", "no such file " + a.config + "; expected a config file (docs/config.md)");
+  }
+  sc.arrays.push_back(std::move(a));
 }
 
 void read_diffuse(config::checker& ck, const config::node& block, diffuse_spec& d) {
@@ -344,8 +389,10 @@ scene scene_from_tree(const config::node& root, const std::string& file_name) {
                        "missing required block 'scene{ ... }': a scene file holds one block scene{ ... }");
     throw input_error(problems.take());  // `scene` missing or written as a key: reported either way
   }
-  const auto e = check(ck, *scene_block, "scene", {"duration", "seed", "snr_db"}, {"source_"}, {"room", "diffuse"});
-  if (const auto* n = e.get("room")) read_room(ck, *n, sc.room);
+  const auto e =
+      check(ck, *scene_block, "scene", {"duration", "seed", "snr_db"}, {"source_", "array_"}, {"room", "diffuse"});
+  const config::node* room_array_key = nullptr;
+  if (const auto* n = e.get("room")) room_array_key = read_room(ck, *n, sc.room);
   if (const auto* n = e.get("diffuse")) read_diffuse(ck, *n, sc.diffuse);
   ck.number(
       e, "duration", sc.duration_s, [](double x) { return x > 0.0 && x <= max_duration_s; },
@@ -365,6 +412,19 @@ scene scene_from_tree(const config::node& root, const std::string& file_name) {
       file_name.empty() ? std::string() : std::filesystem::path(file_name).parent_path().string();
   for (const auto& [index, node] : numbered(e))
     read_source(ck, *node, "scene." + node->name, index, base_dir, sc.duration_s, sc);
+  int expected_array = 1;
+  for (const auto& [index, node] : e.numbered[1]) {
+    if (index != expected_array)
+      ck.entry_error(*node, "scene." + node->name,
+                     "numbered out of sequence; expected array_" + std::to_string(expected_array) +
+                         " (arrays are numbered 1, 2, 3, ...)");
+    expected_array = index + 1;
+    read_array(ck, *node, "scene." + node->name, index, base_dir, sc);
+  }
+  if (!sc.arrays.empty() && room_array_key != nullptr)
+    ck.entry_error(*room_array_key, "scene.room." + room_array_key->name,
+                   "with array_N blocks each array's place is its array_N{ posx posy posz yaw }; expected no "
+                   "room.array_x/y/z/yaw_deg");
   problems.throw_if_any();
   return sc;
 }

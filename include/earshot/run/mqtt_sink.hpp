@@ -13,6 +13,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <mutex>
 #include <string>
 #include <unordered_map>
@@ -34,6 +35,15 @@ struct mqtt_url {
 
 /// Throws input_error when `url` is not mqtt://host[:port] or mqtts://host[:port].
 mqtt_url parse_mqtt_url(const std::string& url);
+
+/// Makes `mosq` a libmosquitto client for `url` with earshot's settings (clean session, reconnection back-off 1,
+/// 2, 4, then every 8 s, TCP_NODELAY, TLS with `cafile` or the system's CAs), its callbacks installed by
+/// `set_callbacks` (with `user` as their user data), then opens the TCP connection and starts the network thread
+/// (so `mosq` is set before any callback can run); the broker's answer comes later to the connect callback.
+/// Shared by the MQTT output and `earshot fuse`'s client. Throws runtime_failure naming the URL (`mosq` is then
+/// null and nothing is left behind).
+void mqtt_open(mosquitto*& mosq, const mqtt_url& url, const std::string& client_id, const std::string& cafile,
+               void* user, const std::function<void(mosquitto*)>& set_callbacks);
 
 struct mqtt_options {
   std::string prefix;                     ///< topic prefix; empty: earshot/<array.name>

@@ -9,11 +9,10 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "earshot/config/settings.hpp"
 #include "earshot/core/error.hpp"
@@ -40,11 +39,11 @@ struct source_spec {
   double hop_s = 2.5;  ///< for hop motion: seconds per position, cycling through `positions`
   std::vector<waypoint> positions;
   double start_s = 0.0;
-  double stop_s = -1.0;  ///< < 0: until the end of the scene
-  bool noise = false;    ///< role: noise (a fan, ...): rendered like any source, listed in truth "noise_sources",
-                         ///< not "sources", and left out of the power that snr_db refers to
-  double decay_s = 0.08;  ///< signal_kind::slam: time the burst takes to fall by 60 dB after its attack
-  std::string text;       ///< signal_kind::tts: the words espeak-ng speaks
+  double stop_s = -1.0;      ///< < 0: until the end of the scene
+  bool noise = false;        ///< role: noise (a fan, ...): rendered like any source, listed in truth "noise_sources",
+                             ///< not "sources", and left out of the power that snr_db refers to
+  double decay_s = 0.08;     ///< signal_kind::slam: time the burst takes to fall by 60 dB after its attack
+  std::string text;          ///< signal_kind::tts: the words espeak-ng speaks
   std::string voice = "en";  ///< signal_kind::tts: espeak-ng voice (-v)
   double words_per_minute = 160.0;  ///< signal_kind::tts: espeak-ng speed (-s)
   int line = 0, column = 0;  ///< where `signal:` (or the source block) is in the scene file, for render-time errors
@@ -55,16 +54,18 @@ struct source_spec {
 struct room_spec {
   bool enabled = false;
   vec3 size_m{5.0, 4.0, 3.0};
-  double rt60_s = 0.5;         ///< target reverberation time; used when absorption < 0
+  double rt60_s = 0.5;  ///< target reverberation time; used when absorption < 0
   /// How rt60 becomes an absorption: `image` (default) solves for the absorption whose image-method decay has
   /// the target T30 (Schroeder curve, -5 to -35 dB); `eyring` and `sabine` use those formulas (the image method's
   /// decay is then longer than the target: docs/scene.md "Rooms").
   enum class formula { image, eyring, sabine } rt60_formula = formula::image;
-  double absorption = -1.0;    ///< energy absorption coefficient of every wall in (0, 1]; < 0: from rt60_s
-  int max_order = -1;          ///< highest reflection order; < 0: no cap (the tail cut-off below ends the response)
-  double tail_db = 60.0;       ///< images later than the time the decay takes to fall this far are left out
+  double absorption = -1.0;  ///< energy absorption coefficient of every wall in (0, 1]; < 0: from rt60_s
+  int max_order = -1;        ///< highest reflection order; < 0: no cap (the tail cut-off below ends the response)
+  double tail_db = 60.0;     ///< images later than the time the decay takes to fall this far are left out
   vec3 array_position_m{2.0, 1.5, 1.2};  ///< array centre in room coordinates
-  double array_yaw_deg = 0.0;  ///< rotation of the array's x axis from the room's x axis about z (counter-clockwise)
+  double array_yaw_deg = 0.0;    ///< rotation of the array's x axis from the room's x axis about z (counter-clockwise)
+  double array_pitch_deg = 0.0;  ///< then about the turned y (as the config's array.pose; set by scene_for_array)
+  double array_roll_deg = 0.0;   ///< then about the turned x
   double motion_block_s = 0.05;  ///< path motion: reflections recomputed at this spacing, Hann crossfades
   double highpass_hz = 80.0;     ///< the responses are high-passed (2nd-order Butterworth), as Allen & Berkley do:
                                  ///< the images' positive amplitudes otherwise pile up a slowly decaying DC part
@@ -80,9 +81,21 @@ double image_method_t30(vec3 size_m, double absorption, double max_time_s);
 /// Spherically isotropic background noise: independent noise signals arriving as plane waves from directions
 /// spread evenly over the sphere (Fibonacci lattice).
 struct diffuse_spec {
-  double snr_db = std::numeric_limits<double>::infinity();  ///< power of the sources (as for snr_db) to the diffuse noise per mic; inf: none
-  signal_kind signal = signal_kind::pink;  ///< white | pink | fan
+  double snr_db = std::numeric_limits<double>::infinity();  ///< power of the sources (as for snr_db) to the diffuse
+                                                            ///< noise per mic; inf: none
+  signal_kind signal = signal_kind::pink;                   ///< white | pink | fan
   int num_directions = 64;
+};
+
+/// One array of a several-array scene (`array_N{}`, docs/scene.md "Several arrays"): its pose in the world (the
+/// room's coordinates when there is a room), as the config's array{ name pose{} } writes it.
+struct array_placement {
+  int id = 0;        ///< N of array_N
+  std::string name;  ///< array.name of its config (letters, digits, _ and -)
+  vec3 position_m;   ///< posx, posy, posz: the array centre in the world
+  double yaw_deg = 0.0, pitch_deg = 0.0, roll_deg = 0.0;
+  std::string config;  ///< its own config file (resolved against the scene's folder); empty: the one given
+  pose world() const noexcept { return pose::from_euler_deg(position_m, yaw_deg, pitch_deg, roll_deg); }
 };
 
 struct scene {
@@ -94,6 +107,10 @@ struct scene {
   std::vector<source_spec> sources;
   room_spec room;
   diffuse_spec diffuse;
+  /// Several arrays (array_N{}): when not empty, source positions are in world coordinates and render_arrays()
+  /// renders the scene once per array; room.array_* are then set per array by scene_for_array().
+  std::vector<array_placement> arrays;
+  std::uint64_t sensor_noise_stream = 1000;  ///< microphone m's sensor noise uses derive_seed(seed, this + m)
 };
 
 /// Energy absorption coefficient of the walls (given, or from the target RT60).
@@ -126,6 +143,24 @@ rendering render(const scene& sc, const settings& s);
 
 /// Position of a source at time t (array frame).
 vec3 position_at(const source_spec& src, double t_s);
+
+/// A several-array scene as array k (0-based index into sc.arrays) hears it: the source positions mapped from the
+/// world into its array frame (p = R^T (w - t)), the room's array pose set to its pose, and sensor noise streams of
+/// its own (so the arrays' noises are independent while the sources' signals are the same).
+scene scene_for_array(const scene& sc, std::size_t k);
+
+struct array_rendering {
+  array_placement array;
+  rendering audio;  ///< its samples and its truth in its own array frame
+};
+
+/// Renders a several-array scene for every array (settings[k] for array k: its microphones and sample rate).
+std::vector<array_rendering> render_arrays(const scene& sc, const std::vector<settings>& per_array);
+
+/// The truth of a several-array scene in world coordinates (docs/scene.md "Several arrays"): the first array's
+/// truth with every position in the world, "frame": "world", and "arrays" (name, pose, microphones in the world,
+/// each source's mic_level_db at that array, output_gain when set in its truth).
+nlohmann::json world_truth(const scene& sc, const std::vector<array_rendering>& arrays);
 
 /// A deterministic speech-like test signal: voiced harmonic excitation with a moving pitch through formant
 /// resonances, syllable-rate amplitude modulation and pauses. Unit RMS over its voiced parts.

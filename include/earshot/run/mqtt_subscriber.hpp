@@ -1,0 +1,61 @@
+// SPDX-License-Identifier: MIT
+// An MQTT client that subscribes and publishes, for `earshot fuse` (docs/fuse.md): connects as the MQTT output
+// does (mqtt_open: the same URL forms, TLS, back-off), subscribes to its topics again after every reconnection,
+// and hands every message to a callback on libmosquitto's network thread. Losing and regaining the broker is said
+// once each on stderr. Not real-time code.
+#pragma once
+
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <mutex>
+#include <string>
+#include <unordered_set>
+#include <utility>
+#include <vector>
+
+#include "earshot/run/mqtt_sink.hpp"
+
+struct mosquitto;
+struct mosquitto_message;
+
+namespace earshot {
+
+class mqtt_subscriber {
+ public:
+  using handler = std::function<void(const std::string& topic, std::string payload)>;
+
+  /// Connects (synchronously, up to connect_timeout_s for the broker's answer) and subscribes to `topics`
+  /// (topic, QoS). Throws runtime_failure naming the URL when the broker cannot be reached or refuses.
+  mqtt_subscriber(const mqtt_url& url, const std::string& client_name, std::vector<std::pair<std::string, int>> topics,
+                  handler on_message, const std::string& cafile = "", double connect_timeout_s = 5.0);
+  ~mqtt_subscriber();
+  mqtt_subscriber(const mqtt_subscriber&) = delete;
+  mqtt_subscriber& operator=(const mqtt_subscriber&) = delete;
+
+  /// Hands a message to libmosquitto; false when not connected or refused (nothing is queued then).
+  bool publish(const std::string& topic, const std::string& payload, int qos, bool retain);
+  /// Waits up to timeout_s until the QoS 1 messages published are acknowledged.
+  void flush(double timeout_s);
+  bool connected() const;
+  std::uint64_t reconnections() const;
+
+ private:
+  static void connect_cb(mosquitto*, void* self, int rc);
+  static void disconnect_cb(mosquitto*, void* self, int rc);
+  static void message_cb(mosquitto*, void* self, const mosquitto_message* m);
+  static void publish_cb(mosquitto*, void* self, int mid);
+
+  mqtt_url url_;
+  std::vector<std::pair<std::string, int>> topics_;
+  handler on_message_;
+  mosquitto* mosq_ = nullptr;
+  mutable std::mutex mutex_;
+  std::condition_variable changed_;
+  int connack_rc_ = -1;
+  bool connected_ = false, ever_connected_ = false, lost_reported_ = false, closing_ = false;
+  std::uint64_t reconnections_ = 0;
+  std::unordered_set<int> unacked_, early_;  ///< QoS 1 message ids not yet acknowledged; callbacks seen first
+};
+
+}  // namespace earshot
