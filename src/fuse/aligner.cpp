@@ -18,6 +18,7 @@ aligner::aligner(std::vector<std::string> arrays, aligner_options opt)
 
 void aligner::push(std::size_t index, array_observations frame, double arrival_s) {
   if (index >= arrays_.size()) return;
+  if (!std::isfinite(first_arrival_s_)) first_arrival_s_ = arrival_s;
   auto& c = counts_[index];
   ++c.frames;
   last_arrival_s_[index] = arrival_s;
@@ -47,8 +48,12 @@ bool aligner::finished() const noexcept {
 
 std::vector<aligned_step> aligner::poll(double now_s) {
   std::vector<aligned_step> out;
+  // An array not heard from yet is waited for as long as one that went silent: from the first frame of any.
   for (std::size_t i = 0; i < arrays_.size(); ++i)
-    counts_[i].live = !counts_[i].ended && now_s - last_arrival_s_[i] <= opt_.max_wait_s;
+    counts_[i].live =
+        !counts_[i].ended &&
+        now_s - std::max(last_arrival_s_[i], counts_[i].frames == 0 ? first_arrival_s_ : last_arrival_s_[i]) <=
+            opt_.max_wait_s;
   for (;;) {
     double t0 = std::numeric_limits<double>::infinity();
     for (const auto& b : buffers_)

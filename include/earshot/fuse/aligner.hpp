@@ -3,8 +3,9 @@
 // with its own clock (t, seconds); frames of one array arrive in order. A step is made for the earliest stamp
 // buffered, T: each array contributes its first buffered frame when that lies within the tolerance of T (its
 // later frames are farther), and otherwise is missing from the step. A step waits for an array with nothing
-// buffered while that array is live (something arrived within max_wait_s of wall time) and has not ended; so a
-// slower array is waited for, and a silent one is skipped after max_wait_s. A frame that arrives after a step
+// buffered while that array is live (something arrived within max_wait_s of wall time, or, for an array not heard
+// from yet, the first frame of any array did) and has not ended; so a slower array is waited for, and a silent one
+// is skipped after max_wait_s. A frame that arrives after a step
 // later than its stamp was made is late: dropped and counted.
 // Pure: the caller gives the wall-clock times (seconds, any monotonic origin). Not real-time code.
 #pragma once
@@ -12,6 +13,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <deque>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -69,6 +71,7 @@ class aligner {
   std::vector<std::deque<buffered>> buffers_;
   std::vector<double> last_arrival_s_;
   std::vector<array_counts> counts_;
+  double first_arrival_s_ = -std::numeric_limits<double>::infinity();  ///< of the first frame of any array
   bool any_step_ = false;
   double last_step_t_ = 0.0;
 };
