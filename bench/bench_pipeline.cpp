@@ -1,10 +1,14 @@
 // SPDX-License-Identifier: MIT
 // Per-frame cost of each stage and of the whole chain for the paper's configuration (configs/roman.conf:
 // 6 mics, 48 kHz, 4096-sample frames, 5 x 2562 points, 15 pairs), and in the same run the floor every SRP method
-// pays: the six forward FFTs alone. Run: build/earshot_bench (numbers go to docs/BENCHMARKS.md).
+// pays: the six forward FFTs alone. Run: build/earshot_bench (or make bench); it ends with the ratios of the whole
+// chain to that floor (docs/BENCHMARKS.md).
 #include <benchmark/benchmark.h>
 
+#include <cstdio>
+#include <map>
 #include <random>
+#include <string>
 
 #include "earshot/pipeline/pipeline.hpp"
 
@@ -112,6 +116,56 @@ void BM_whole_chain(benchmark::State& st) {
 }
 BENCHMARK(BM_whole_chain)->ArgName("nr")->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
+/// The same with the whole map and the sector maps computed every frame (what --sector-maps, the viewer and
+/// the terminal view ask for: pipeline::keep_maps).
+void BM_whole_chain_maps(benchmark::State& st) {
+  const settings s = roman();
+  pipeline p(s);
+  p.keep_maps(true);
+  const audio_frame f = noise_frame(s);
+  frame_result r;
+  for (auto _ : st) {
+    p.process(f, r);
+    benchmark::DoNotOptimize(r.peak_index);
+  }
+}
+BENCHMARK(BM_whole_chain_maps)->Unit(benchmark::kMicrosecond);
+
+/// Console output as usual, and the CPU time per iteration of every run kept (the median when repeated).
+class ratio_reporter : public benchmark::ConsoleReporter {
+ public:
+  void ReportRuns(const std::vector<Run>& runs) override {
+    ConsoleReporter::ReportRuns(runs);
+    for (const Run& r : runs) {
+      const bool median = r.run_type == Run::RT_Aggregate && r.aggregate_name == "median";
+      if (r.run_type == Run::RT_Iteration || median) {
+        std::string name = r.run_name.str();
+        if (!median && cpu_us.count(name) > 0) continue;  // repetitions: the median below replaces the first
+        cpu_us[name] = r.GetAdjustedCPUTime();
+      }
+    }
+  }
+  std::map<std::string, double> cpu_us;
+};
+
 }  // namespace
 
-BENCHMARK_MAIN();
+// The issue-15 figures, measured in this run: pipeline::process (the defaults: noise reduction on) on a noise
+// frame and on frames with two sources, over the six forward FFTs of a frame.
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  ratio_reporter reporter;
+  benchmark::RunSpecifiedBenchmarks(&reporter);
+  benchmark::Shutdown();
+  const auto& t = reporter.cpu_us;
+  const auto floor = t.find("BM_forward_ffts_floor");
+  if (floor == t.end() || !(floor->second > 0)) return 0;
+  std::printf("\nratios to BM_forward_ffts_floor (%.1f us CPU), same run:\n", floor->second);
+  for (const char* name :
+       {"BM_whole_chain/nr:1", "BM_whole_chain_two_sources", "BM_whole_chain_maps", "BM_whole_chain/nr:0"}) {
+    const auto it = t.find(name);
+    if (it != t.end()) std::printf("  %-28s %8.1f us  %5.1fx\n", name, it->second, it->second / floor->second);
+  }
+  return 0;
+}

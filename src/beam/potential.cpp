@@ -50,17 +50,22 @@ void potential_finder::process(srp_beamformer& beam, const energy_map& map, cons
   const double mask_cos = std::cos(deg_to_rad(mask_deg));
   const std::size_t per_sphere = grid_.points_per_sphere();
   vec3 found = first.position;
+  const bool searching = beam.searches();
   for (int q = 1; q < count_; ++q) {
-    if (suppressing) {
+    peak_result pk;
+    if (suppressing && searching) {
+      beam.best(1, &pk);  // coarse to fine on the suppressed correlations: no map
+    } else if (suppressing) {
       beam.recompute(scratch_);
+      pk = find_peak(scratch_);
     } else {
       const vec3 u = normalized(found);
       for (std::size_t k = 0; k < per_sphere; ++k)
         if (dot(grid_.directions()[k], u) >= mask_cos) masked_[k] = 1;
       for (std::size_t p = 0; p < scratch_.values.size(); ++p)
         if (masked_[grid_.direction_of(p)] != 0) scratch_.values[p] = -1e30f;
+      pk = find_peak(scratch_);
     }
-    const peak_result pk = find_peak(scratch_);
     refined_peak rp = refiner_.refine(beam, pk.index);
     if (!suppressing) {
       // The refinement climbs the unmasked map: a grid maximum just outside a mask can climb back towards an

@@ -99,13 +99,13 @@ srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
       mag_(static_cast<std::size_t>(num_channels_) * num_bins_, 0.0f),
       root_(static_cast<std::size_t>(num_channels_) * num_bins_, 0.0f),
       ifft_(static_cast<std::size_t>(s.frame_samples), tdoa.num_pairs()),
-      max_lag_(static_cast<int>(std::ceil(tdoa.max_abs())) + 1),
-      up_(s.interpolation),
+      layout_(tdoa, s.interpolation),
+      max_lag_(layout_.max_lag),
+      up_(layout_.up),
       half_taps_(8),
-      row_(2 * max_lag_ * up_ + 2),
-      num_points_(tdoa.num_points()),
+      row_(layout_.row),
+      search_(tdoa.grid(), tdoa, layout_),
       delays_(tdoa.model()) {
-  if (row_ > 65535) throw std::invalid_argument("array too large for the lag table (more than 65535 upsampled lags)");
   if (s.noise_reduction && s.noise_subtraction) {
     noise_.emplace(s, pairs_);
     residual_.assign(static_cast<std::size_t>(band_.count()), 0.0f);
@@ -124,19 +124,13 @@ srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
           static_cast<float>(interpolation_kernel(f - k, half_taps_));
   }
   upsampled_.assign(static_cast<std::size_t>(num_pairs_) * row_, 0.0f);
+  work_.assign(upsampled_.size(), 0.0f);
+  current_ = upsampled_.data();
   linear_.assign(static_cast<std::size_t>(2 * (max_lag_ + half_taps_ + 1) + 1), 0.0f);
-  index_.resize(num_points_ * num_pairs_);
-  frac_.resize(num_points_ * num_pairs_);
-  for (int q = 0; q < num_pairs_; ++q)
-    for (std::size_t p = 0; p < num_points_; ++p) {
-      const double pos = (tdoa.at(p, static_cast<std::size_t>(q)) + max_lag_) * up_;
-      const int i0 = std::clamp(static_cast<int>(std::floor(pos)), 0, row_ - 2);
-      index_[static_cast<std::size_t>(q) * num_points_ + p] = static_cast<std::uint16_t>(i0);
-      frac_[static_cast<std::size_t>(q) * num_points_ + p] = static_cast<float>(pos - i0);
-    }
+  hits_.resize(static_cast<std::size_t>(max_best));
 }
 
-void srp_frequency::process(const spectra& in, energy_map& out) noexcept {
+void srp_frequency::prepare(const spectra& in, energy_map& out) noexcept {
   if (noise_)
     cross_spectra_cleaned(in);
   else
@@ -144,8 +138,32 @@ void srp_frequency::process(const spectra& in, energy_map& out) noexcept {
   point_spread_weights(in);
   ifft_.execute();
   upsample();
-  recompute(out);
+  current_ = upsampled_.data();
   out.noise_sigma = noise_sigma_;
+}
+
+void srp_frequency::process(const spectra& in, energy_map& out) noexcept {
+  prepare(in, out);
+  frame_map(out);
+}
+
+int srp_frequency::best(int k, peak_result* out) noexcept {
+  k = std::min(k, static_cast<int>(hits_.size()));
+  const int n = search_.best(current_, k, hits_.data());
+  const float inv = frame_scale();
+  for (int i = 0; i < n; ++i) {
+    out[i].index = hits_[static_cast<std::size_t>(i)].index;
+    out[i].energy = hits_[static_cast<std::size_t>(i)].energy * inv;
+  }
+  return n;
+}
+
+float srp_frequency::grid_energy(std::size_t p) const noexcept {
+  return search_.energy(upsampled_.data(), p) * frame_scale();
+}
+
+void srp_frequency::frame_map(energy_map& out) const noexcept {
+  search_.map(upsampled_.data(), frame_scale(), out.values.data());
 }
 
 void srp_frequency::cross_spectra(const spectra& in) noexcept {
@@ -285,23 +303,7 @@ cfloat srp_frequency::noise_cross_spectrum(std::size_t q, int k) const noexcept 
   return noise_ ? noise_->at(q, k) : cfloat(0.0f, 0.0f);
 }
 
-void srp_frequency::recompute(energy_map& out) noexcept {
-  const double scale = scale_;
-  const float inv = scale > 0 ? static_cast<float>(1.0 / scale) : 0.0f;
-  // Pair-major: the energy row stays in cache while each pair's small upsampled correlation is gathered.
-  float* e = out.values.data();
-  std::fill(out.values.begin(), out.values.end(), 0.0f);
-  for (int q = 0; q < num_pairs_; ++q) {
-    const float* u = upsampled_.data() + static_cast<std::size_t>(q) * row_;
-    const std::uint16_t* idx = index_.data() + static_cast<std::size_t>(q) * num_points_;
-    const float* fr = frac_.data() + static_cast<std::size_t>(q) * num_points_;
-    for (std::size_t p = 0; p < num_points_; ++p) {
-      const float a = u[idx[p]], b = u[idx[p] + 1];
-      e[p] += a + fr[p] * (b - a);
-    }
-  }
-  for (std::size_t p = 0; p < num_points_; ++p) e[p] *= inv;
-}
+void srp_frequency::recompute(energy_map& out) noexcept { search_.map(current_, frame_scale(), out.values.data()); }
 
 void srp_frequency::point_spread() noexcept {
   // P(x) = sum_k a_k cos(2 pi k x / n) / sum_k a_k: the correlation a single coherent source leaves in a pair
@@ -330,9 +332,13 @@ bool srp_frequency::suppress(vec3 point, float width_samples) noexcept {
   double d[delay_model::max_mics];
   delays_.delays(point, d);
   if (weighted_ && !psf_ready_) point_spread();
+  if (current_ != work_.data()) {  // the frame's own correlations stay as they were, for its map
+    std::copy(upsampled_.begin(), upsampled_.end(), work_.begin());
+    current_ = work_.data();
+  }
   for (int q = 0; q < num_pairs_; ++q) {
     const double centre = lag_position(d, q);
-    float* u = upsampled_.data() + static_cast<std::size_t>(q) * row_;
+    float* u = work_.data() + static_cast<std::size_t>(q) * row_;
     if (weighted_) {
       // The source's whole correlation (its main lobe and the sidelobes a narrow weighted band gives it) is
       // removed, scaled to the pair's value at its delay; the zeroing below then clears what the model missed.
@@ -362,7 +368,7 @@ float srp_frequency::energy_at(vec3 point) const noexcept {
     const double pos = lag_position(d, q);
     const int i0 = std::clamp(static_cast<int>(std::floor(pos)), 0, row_ - 2);
     const float f = static_cast<float>(std::clamp(pos - i0, 0.0, 1.0));
-    const float* u = upsampled_.data() + static_cast<std::size_t>(q) * row_;
+    const float* u = current_ + static_cast<std::size_t>(q) * row_;
     acc += u[i0] + f * (u[i0 + 1] - u[i0]);
   }
   return scale_ > 0 ? static_cast<float>(acc / scale_) : 0.0f;
@@ -372,7 +378,7 @@ float srp_frequency::correlation_at(std::size_t q, float tau) const noexcept {
   const double pos = (tau + max_lag_) * up_;
   const int i0 = std::clamp(static_cast<int>(std::floor(pos)), 0, row_ - 2);
   const float f = static_cast<float>(pos - i0);
-  const float* u = upsampled_.data() + q * static_cast<std::size_t>(row_);
+  const float* u = current_ + q * static_cast<std::size_t>(row_);
   const double scale = scale_;
   return scale > 0 ? static_cast<float>((u[i0] + f * (u[i0 + 1] - u[i0])) / scale) : 0.0f;
 }

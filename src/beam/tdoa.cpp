@@ -30,7 +30,8 @@ double delay_model::physical_max() const noexcept {
 }
 
 tdoa_table::tdoa_table(const sphere_grid& grid, const delay_model& model)
-    : model_(model),
+    : grid_(grid),
+      model_(model),
       num_points_(grid.num_points()),
       pairs_(mic_pairs(static_cast<int>(model.num_mics()))),
       physical_max_(model.physical_max()) {

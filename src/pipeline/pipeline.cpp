@@ -7,30 +7,66 @@ namespace earshot {
 
 const char* stage_name(stage s) noexcept {
   switch (s) {
-    case stage::stft: return "stft";
-    case stage::filter: return "filter";
-    case stage::beamformer: return "beamformer";
-    case stage::peak: return "peak";
-    case stage::refine: return "refine";
-    case stage::activity: return "activity";
-    case stage::average: return "average";
-    case stage::sector_maps: return "sector_maps";
-    case stage::potential: return "potential";
-    case stage::track: return "track";
-    case stage::count: break;
+    case stage::stft:
+      return "stft";
+    case stage::filter:
+      return "filter";
+    case stage::beamformer:
+      return "beamformer";
+    case stage::peak:
+      return "peak";
+    case stage::refine:
+      return "refine";
+    case stage::activity:
+      return "activity";
+    case stage::average:
+      return "average";
+    case stage::sector_maps:
+      return "sector_maps";
+    case stage::potential:
+      return "potential";
+    case stage::track:
+      return "track";
+    case stage::count:
+      break;
   }
   return "?";
 }
 
 pipeline::pipeline(const settings& s)
-    : settings_(s), grid_(s.radii_m, s.recursion_depth),
-      tdoa_(grid_, delay_model(s)), stft_(s.num_channels, s.frame_samples),
-      band_(s), refiner_(s, grid_), activity_(s), average_(s, grid_), sectors_(s, grid_), potential_(s, grid_), tracker_(s), spectra_(s.num_channels, s.frame_samples / 2 + 1),
+    : settings_(s),
+      grid_(s.radii_m, s.recursion_depth),
+      tdoa_(grid_, delay_model(s)),
+      stft_(s.num_channels, s.frame_samples),
+      band_(s),
+      refiner_(s, grid_),
+      activity_(s),
+      average_(
+          s.domain == beam_domain::time
+              ? two_step_average(s, grid_)
+              : two_step_average(s, grid_,
+                                 tdoa_.num_pairs() * static_cast<std::size_t>(lag_layout(tdoa_, s.interpolation).row))),
+      sectors_(s, grid_),
+      potential_(s, grid_),
+      tracker_(s),
+      spectra_(s.num_channels, s.frame_samples / 2 + 1),
       map_(grid_.num_points()) {
   if (s.domain == beam_domain::time)
     srp_ = std::make_unique<srp_time>(s, grid_);
   else
     srp_ = std::make_unique<srp_frequency>(s, tdoa_);
+  maps_on_ = !srp_->searches();
+}
+
+void pipeline::update_maps() const noexcept {
+  if (maps_current_ || frames_ == 0) {
+    maps_on_ = true;
+    return;
+  }
+  maps_on_ = true;
+  maps_current_ = true;
+  if (srp_->searches()) srp_->frame_map(map_);
+  sectors_.process(map_, activity_probability_);
 }
 
 void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
@@ -45,18 +81,35 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   lap(stage::stft);
   band_.process(spectra_);
   lap(stage::filter);
-  srp_->process(spectra_, map_);
+  // With a beamformer that searches (the frequency domain), the maxima and the average come from its
+  // correlations, coarse to fine, and the whole map only when maps are on; the others give the map.
+  auto* freq = srp_->searches() ? static_cast<srp_frequency*>(srp_.get()) : nullptr;
+  if (freq != nullptr)
+    srp_->prepare(spectra_, map_);
+  else
+    srp_->process(spectra_, map_);
   lap(stage::beamformer);
-  const peak_result pk = find_peak(map_);
+  peak_result pk;
+  if (freq != nullptr)
+    srp_->best(1, &pk);
+  else
+    pk = find_peak(map_);
   lap(stage::peak);
   const refined_peak rp = refiner_.refine(*srp_, pk.index);
+  out.peak_energy = freq != nullptr ? srp_->grid_energy(rp.grid_index) : map_.values[rp.grid_index];
   lap(stage::refine);
   activity_.process(pk.energy, map_.noise_sigma, out.activity);
   lap(stage::activity);
   vec3 est;
-  average_.process(map_, out.has_estimate, est);
+  if (freq != nullptr)
+    average_.process(freq->frame_rows(), freq->frame_scale(), freq->search(), out.has_estimate, est);
+  else
+    average_.process(map_, out.has_estimate, est);
   lap(stage::average);
-  sectors_.process(map_, out.activity.probability);
+  activity_probability_ = out.activity.probability;
+  maps_current_ = false;
+  ++frames_;
+  if (maps_on_) update_maps();
   lap(stage::sector_maps);
   if (settings_.tracker.enabled) {
     // After every use of this frame's correlations: the search for further sources suppresses them.
@@ -74,14 +127,12 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   out.active = out.activity.active;
   out.grid_max_index = pk.index;
   out.peak_index = rp.grid_index;
-  out.peak_energy = map_.values[rp.grid_index];
   out.peak = located_point::at(grid_.points()[rp.grid_index]);
   out.refined = located_point::at(rp.position);
   out.refined_energy = rp.energy;
   if (out.has_estimate) out.estimate = located_point::at(est);
   out.padded = in.padded;
   out.gap = in.gap;
-  ++frames_;
 }
 
 }  // namespace earshot

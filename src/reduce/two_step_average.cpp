@@ -11,59 +11,95 @@ two_step_average::two_step_average(const settings& s, const sphere_grid& grid)
     : grid_(grid),
       n_(s.average_frames),
       l_(std::min<int>(s.average_points, static_cast<int>(grid.num_points()))),
-      history_(static_cast<std::size_t>(n_) * grid.num_points(), 0.0f),
-      sum_(grid.num_points(), 0.0),
-      order_(grid.num_points()) {}
+      width_(grid.num_points()),
+      history_(static_cast<std::size_t>(n_) * width_, 0.0f),
+      sum_(width_, 0.0),
+      order_(grid.num_points()),
+      best_(grid.num_points()) {}
 
-void two_step_average::process(const energy_map& map, bool& has_estimate, vec3& estimate) noexcept {
-  const std::size_t points = grid_.num_points();
-  float* slot = history_.data() + static_cast<std::size_t>(next_) * points;
-  for (std::size_t p = 0; p < points; ++p) {
-    sum_[p] += static_cast<double>(map.values[p]) - slot[p];
-    slot[p] = map.values[p];
+two_step_average::two_step_average(const settings& s, const sphere_grid& grid, std::size_t row_values)
+    : grid_(grid),
+      n_(s.average_frames),
+      l_(std::min<int>(s.average_points, static_cast<int>(grid.num_points()))),
+      width_(row_values),
+      history_(static_cast<std::size_t>(n_) * width_, 0.0f),
+      sum_(width_, 0.0),
+      sum_rows_(width_, 0.0f),
+      hits_(std::min(grid.num_points(), static_cast<std::size_t>(l_) + 1)),
+      order_(hits_.size()),
+      best_(hits_.size()) {}
+
+bool two_step_average::add(const float* values, float scale) noexcept {
+  float* slot = history_.data() + static_cast<std::size_t>(next_) * width_;
+  for (std::size_t p = 0; p < width_; ++p) {
+    const float v = values[p] * scale;
+    sum_[p] += static_cast<double>(v) - slot[p];
+    slot[p] = v;
   }
   next_ = (next_ + 1) % n_;
   if (next_ == 0) {
     // Once per window, recompute the running sum exactly so float/double round-off cannot drift.
     std::fill(sum_.begin(), sum_.end(), 0.0);
     for (int f = 0; f < n_; ++f)
-      for (std::size_t p = 0; p < points; ++p) sum_[p] += history_[static_cast<std::size_t>(f) * points + p];
+      for (std::size_t p = 0; p < width_; ++p) sum_[p] += history_[static_cast<std::size_t>(f) * width_ + p];
   }
   seen_ = std::min(seen_ + 1, n_);
-  has_estimate = seen_ >= n_;
+  return seen_ >= n_;
+}
+
+void two_step_average::process(const energy_map& map, bool& has_estimate, vec3& estimate) noexcept {
+  has_estimate = add(map.values.data(), 1.0f);
   if (!has_estimate) return;
   // The l best points and the first one left out: one pass keeping a small sorted list (l is small), far
   // cheaper than sorting all points.
+  const std::size_t points = grid_.num_points();
   const std::size_t cap = std::min(points, static_cast<std::size_t>(l_) + 1);
   std::size_t kept = 0;
   for (std::size_t p = 0; p < points; ++p) {
     const double v = sum_[p];
-    if (kept == cap && v <= sum_[order_[kept - 1]]) continue;
+    if (kept == cap && v <= best_[kept - 1]) continue;
     std::size_t i = kept < cap ? kept++ : kept - 1;
-    while (i > 0 && sum_[order_[i - 1]] < v) {
+    while (i > 0 && best_[i - 1] < v) {
       order_[i] = order_[i - 1];
+      best_[i] = best_[i - 1];
       --i;
     }
     order_[i] = static_cast<std::uint32_t>(p);
+    best_[i] = v;
   }
+  estimate = weighted_mean(kept);
+}
+
+void two_step_average::process(const float* rows, float scale, lag_search& search, bool& has_estimate,
+                               vec3& estimate) noexcept {
+  has_estimate = add(rows, scale);
+  if (!has_estimate) return;
+  for (std::size_t t = 0; t < width_; ++t) sum_rows_[t] = static_cast<float>(sum_[t]);
+  const auto kept =
+      static_cast<std::size_t>(search.best(sum_rows_.data(), static_cast<int>(hits_.size()), hits_.data()));
+  for (std::size_t i = 0; i < kept; ++i) {
+    order_[i] = hits_[i].index;
+    best_[i] = hits_[i].energy;
+  }
+  estimate = weighted_mean(kept);
+}
+
+vec3 two_step_average::weighted_mean(std::size_t kept) const noexcept {
   // Energy weights above the first point left out: eq. (4) dropped the constant K, and the weights should not
   // depend on it (with K kept, the l weights would be nearly equal and the mean drift towards the centre).
-  const double base = kept > static_cast<std::size_t>(l_) ? sum_[order_[static_cast<std::size_t>(l_)]] : 0.0;
+  const double base = kept > static_cast<std::size_t>(l_) ? best_[static_cast<std::size_t>(l_)] : 0.0;
   kept = std::min(kept, static_cast<std::size_t>(l_));
   double total = 0;
   vec3 acc{};
   for (std::size_t i = 0; i < kept; ++i) {
-    const double w = std::max((sum_[order_[i]] - base) / n_, 0.0);
+    const double w = std::max((best_[i] - base) / n_, 0.0);
     acc = acc + w * grid_.points()[order_[i]];
     total += w;
   }
-  if (total > 0) {
-    estimate = (1.0 / total) * acc;
-  } else {
-    acc = {};
-    for (std::size_t i = 0; i < kept; ++i) acc = acc + grid_.points()[order_[i]];
-    estimate = (1.0 / static_cast<double>(kept)) * acc;
-  }
+  if (total > 0) return (1.0 / total) * acc;
+  acc = {};
+  for (std::size_t i = 0; i < kept; ++i) acc = acc + grid_.points()[order_[i]];
+  return (1.0 / static_cast<double>(kept)) * acc;
 }
 
 }  // namespace earshot

@@ -17,18 +17,19 @@
 // Positions are in the array frame (core/geometry.hpp), metres.
 //
 // process() changes the beamformer's correlations for the frame last processed (the pipeline has used them by
-// then); it does not touch the pipeline's map. noexcept and allocation-free after construction. Cost: one map
-// recomputation (about 0.1 ms for 12810 points) and one refinement per potential source after the first; the
-// search stops early after a maximum with P_q below stop_probability (so `count` may be below Q).
+// then); it does not touch the pipeline's map. noexcept and allocation-free after construction. Cost per potential
+// source after the first: one suppression, one search of the grid's maximum (coarse to fine where the beamformer
+// can, srp_beamformer::best: about a tenth of a map; else a whole map) and one refinement; the search stops early
+// after a maximum with P_q below stop_probability (so `count` may be below Q).
 #pragma once
 
 #include <array>
 #include <vector>
 
 #include "earshot/beam/grid.hpp"
+#include "earshot/beam/peak.hpp"
 #include "earshot/config/settings.hpp"
 #include "earshot/core/blocks.hpp"
-#include "earshot/beam/peak.hpp"
 
 namespace earshot {
 

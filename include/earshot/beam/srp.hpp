@@ -12,13 +12,13 @@
 // per-bin gain can do once PHAT has given every bin the same vote. The residual still fluctuates, with one sign
 // in all pairs (one power |F(k)|^2 drives them), so the noise sigma adds 4 (sum_q r_q)^2 per bin (r_q = w A |N_q| /
 // max(|X_i||X_j|, |N_q|)): a removed fan does not pass the activity test on its residual. Without subtraction,
-// Y = W_i W_j* with the per-channel W_i = sqrt(w) g_i X_i / |X_i|^beta (per channel, as cheap as one weighting per channel).
-// The cross-spectra go back to cross-correlations R_ij by inverse FFT (eq. 5), which
-// are upsampled around lag 0 by windowed-sinc interpolation; the energy of a point p is the sum over pairs of
-// R_ij at that point's TDOA tau_ij(p) (eq. 4 without its constant), read with linear interpolation on the
-// upsampled lags. Energies are divided by S = sum over pairs and band bins of 2 A_ij (the weight w left out), so
-// they lie in [-1, 1]: 1 when all pairs are perfectly coherent at the point's delays and every bin has weight 1;
-// frames whose bins are mostly noise or reverberant tail count for less in the two-step average.
+// Y = W_i W_j* with the per-channel W_i = sqrt(w) g_i X_i / |X_i|^beta (per channel, as cheap as one weighting per
+// channel). The cross-spectra go back to cross-correlations R_ij by inverse FFT (eq. 5), which are upsampled around lag
+// 0 by windowed-sinc interpolation; the energy of a point p is the sum over pairs of R_ij at that point's TDOA
+// tau_ij(p) (eq. 4 without its constant), read with linear interpolation on the upsampled lags. Energies are divided by
+// S = sum over pairs and band bins of 2 A_ij (the weight w left out), so they lie in [-1, 1]: 1 when all pairs are
+// perfectly coherent at the point's delays and every bin has weight 1; frames whose bins are mostly noise or
+// reverberant tail count for less in the two-step average.
 //
 // Time domain (srp_time, the reference): delay-and-sum of the same weighted signals (eqs. 1-2), with fractional
 // delays quantised to 1/8 sample, E = sum_n y(n)^2, reported as (E - K) / 2 on the same scale as the frequency
@@ -33,6 +33,8 @@
 #include <vector>
 
 #include "earshot/beam/grid.hpp"
+#include "earshot/beam/lag_search.hpp"
+#include "earshot/beam/peak.hpp"
 #include "earshot/beam/tdoa.hpp"
 #include "earshot/config/settings.hpp"
 #include "earshot/core/blocks.hpp"
@@ -83,6 +85,19 @@ class srp_beamformer {
   virtual bool suppress(vec3 /*point*/, float /*width_samples*/) noexcept { return false; }
   /// Recomputes the map from the (suppressed) correlations of the frame last processed.
   virtual void recompute(energy_map& /*out*/) noexcept {}
+
+  /// Whether the beamformer finds the grid's maxima without the whole map (the frequency domain: coarse to fine,
+  /// beam/lag_search.hpp). Then prepare(), best(), grid_energy() and frame_map() below are available.
+  virtual bool searches() const noexcept { return false; }
+  /// Like process() without the map: only out.noise_sigma is set (out.values are left as they were).
+  virtual void prepare(const spectra& in, energy_map& out) noexcept { process(in, out); }
+  /// The k grid points of largest energy (on the map's scale) of the frame last processed, after the
+  /// suppressions so far, largest first; returns how many.
+  virtual int best(int /*k*/, peak_result* /*out*/) noexcept { return 0; }
+  /// The energy of grid point p in the frame last processed as it was before any suppression (the map's value).
+  virtual float grid_energy(std::size_t /*p*/) const noexcept { return 0.0f; }
+  /// The whole map of the frame last processed, before any suppression (what process() gave).
+  virtual void frame_map(energy_map& /*out*/) const noexcept {}
 };
 
 class srp_frequency final : public srp_beamformer {
@@ -92,6 +107,18 @@ class srp_frequency final : public srp_beamformer {
   float energy_at(vec3 point) const noexcept override;
   bool suppress(vec3 point, float width_samples) noexcept override;
   void recompute(energy_map& out) noexcept override;
+  bool searches() const noexcept override { return true; }
+  void prepare(const spectra& in, energy_map& out) noexcept override;
+  int best(int k, peak_result* out) noexcept override;
+  float grid_energy(std::size_t p) const noexcept override;
+  void frame_map(energy_map& out) const noexcept override;
+  /// The frame's upsampled correlations before any suppression (num_pairs x layout().row), and the factor that
+  /// puts their sums on the map's scale (1 / S): the two-step average sums these instead of whole maps.
+  const float* frame_rows() const noexcept { return upsampled_.data(); }
+  float frame_scale() const noexcept { return scale_ > 0 ? static_cast<float>(1.0 / scale_) : 0.0f; }
+  const lag_layout& layout() const noexcept { return layout_; }
+  lag_search& search() noexcept { return search_; }
+  static constexpr int max_best = 8;  ///< best()'s k at most
   /// The upsampled cross-correlation of pair q at lag tau (samples), as used for the map (for tests).
   float correlation_at(std::size_t q, float tau) const noexcept;
   /// The noise cross-spectrum estimate N_q(k) of pair q (0 without noise subtraction), for tests.
@@ -118,16 +145,18 @@ class srp_frequency final : public srp_beamformer {
   std::unique_ptr<inverse_real_fft> psf_fft_;  // size up_ x frame_samples_, for psf_ (with noise reduction)
   void point_spread() noexcept;                // psf_ from psf_weight_
   inverse_real_fft ifft_;
-  int max_lag_;                       // lags [-max_lag_, max_lag_] are kept
-  int up_;                            // upsampling factor
-  int half_taps_;                     // interpolation kernel half length
-  int row_;                           // upsampled values per pair
-  std::vector<float> kernel_;         // up_ phases x 2 half_taps_
-  std::vector<float> upsampled_;      // num_pairs x row_
-  std::vector<float> linear_;         // one pair's lags [-max_lag_ - half_taps_ - 1, ...], straight
-  std::vector<std::uint16_t> index_;  // num_pairs x num_points: upsampled lag index of each point's TDOA
-  std::vector<float> frac_;           // num_pairs x num_points: its fractional part
-  std::size_t num_points_;
+  lag_layout layout_;
+  int max_lag_;                   // lags [-max_lag_, max_lag_] are kept
+  int up_;                        // upsampling factor
+  int half_taps_;                 // interpolation kernel half length
+  int row_;                       // upsampled values per pair
+  std::vector<float> kernel_;     // up_ phases x 2 half_taps_
+  std::vector<float> upsampled_;  // num_pairs x row_: the frame's correlations
+  std::vector<float> work_;       // the same with the found sources suppressed
+  const float* current_;          // what energy_at, best and recompute read: upsampled_ or work_
+  std::vector<float> linear_;     // one pair's lags [-max_lag_ - half_taps_ - 1, ...], straight
+  lag_search search_;             // each grid point's lags, and the coarse-to-fine search
+  std::vector<lag_search::hit> hits_;
   delay_model delays_;                                     // for points between the grid's (energy_at, suppress)
   void cross_spectra(const spectra& in) noexcept;          // into ifft_.input(); sets scale_, noise_sigma_
   void cross_spectra_cleaned(const spectra& in) noexcept;  // the same with the noise cross-spectra removed

@@ -54,6 +54,8 @@ class tdoa_table {
   const std::vector<std::pair<int, int>>& pairs() const noexcept { return pairs_; }
   /// The propagation the table was built from (for delays between grid points).
   const delay_model& model() const noexcept { return model_; }
+  /// The grid the table was built for (a copy: the table does not depend on the caller's).
+  const sphere_grid& grid() const noexcept { return grid_; }
   /// tau for point p and pair q, in samples.
   float at(std::size_t p, std::size_t q) const noexcept { return tau_[p * pairs_.size() + q]; }
   /// Largest |tau| over the table, in samples.
@@ -62,6 +64,7 @@ class tdoa_table {
   double physical_max() const noexcept { return physical_max_; }
 
  private:
+  sphere_grid grid_;
   delay_model model_;
   std::size_t num_points_;
   std::vector<std::pair<int, int>> pairs_;

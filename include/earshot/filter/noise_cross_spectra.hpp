@@ -55,6 +55,13 @@ class noise_cross_spectra {
       return {keep, std::sqrt(learnt2)};
     }
 
+    /// The arrays clean() works on (band bins): for a loop that does clean() on every bin at once.
+    cfloat* noise() const noexcept { return noise_; }
+    const float* power_i() const noexcept { return power_i_; }
+    const float* power_j() const noexcept { return power_j_; }
+    const float* mass() const noexcept { return mass_; }
+    const float* rate() const noexcept { return rate_; }
+
    private:
     friend class noise_cross_spectra;
     pair_estimate(cfloat* noise, const float* power_i, const float* power_j, const float* mass,

@@ -12,15 +12,15 @@
 #include <vector>
 
 #include "earshot/beam/grid.hpp"
+#include "earshot/beam/peak.hpp"
 #include "earshot/beam/potential.hpp"
 #include "earshot/beam/srp.hpp"
 #include "earshot/beam/tdoa.hpp"
 #include "earshot/config/settings.hpp"
 #include "earshot/core/blocks.hpp"
+#include "earshot/detect/activity.hpp"
 #include "earshot/dsp/stft.hpp"
 #include "earshot/filter/band_pass.hpp"
-#include "earshot/beam/peak.hpp"
-#include "earshot/detect/activity.hpp"
 #include "earshot/reduce/sector_maps.hpp"
 #include "earshot/reduce/two_step_average.hpp"
 #include "earshot/track/tracker.hpp"
@@ -32,11 +32,11 @@ struct frame_result {
   double t_s = 0;  ///< centre of the frame, seconds from the start of the input
   bool active = false;
   activity_result activity;
-  located_point peak;         ///< grid point nearest the refined maximum (see post/post.hpp peak_refiner)
-  float peak_energy = 0;       ///< beamformer energy of that grid point
+  located_point peak;     ///< grid point nearest the refined maximum (see post/post.hpp peak_refiner)
+  float peak_energy = 0;  ///< beamformer energy of that grid point
   std::size_t peak_index = 0;
   std::size_t grid_max_index = 0;  ///< the grid point of maximum energy before refinement
-  located_point refined;       ///< the refined maximum itself, between grid points
+  located_point refined;           ///< the refined maximum itself, between grid points
   float refined_energy = 0;
   bool has_estimate = false;
   located_point estimate;
@@ -56,9 +56,23 @@ class pipeline {
   const settings& config() const noexcept { return settings_; }
   const sphere_grid& grid() const noexcept { return grid_; }
   const tdoa_table& tdoa() const noexcept { return tdoa_; }
-  const energy_map& energies() const noexcept { return map_; }
+  /// The whole map of the frame last processed (every grid point's energy) and the sector maps. With the
+  /// frequency-domain beamformer, the chain itself needs neither (its maxima and the two-step average are found
+  /// coarse to fine, beam/lag_search.hpp), so they are computed only once something asks for them: the first
+  /// call of either computes the current frame's and turns them on for every later frame (the sector maps'
+  /// recursive average starts there). keep_maps(true) turns them on from the start. Call from the thread that
+  /// runs process(), between frames.
+  const energy_map& energies() const noexcept {
+    update_maps();
+    return map_;
+  }
+  const sector_mapper& sectors() const noexcept {
+    update_maps();
+    return sectors_;
+  }
+  void keep_maps(bool on) noexcept { maps_on_ = on || !srp_->searches(); }
+  bool maps_on() const noexcept { return maps_on_; }
   const spectra& last_spectra() const noexcept { return spectra_; }
-  const sector_mapper& sectors() const noexcept { return sectors_; }
   srp_beamformer& beamformer() noexcept { return *srp_; }
   /// Accumulated seconds per stage since construction.
   const std::array<double, static_cast<std::size_t>(stage::count)>& stage_seconds() const noexcept {
@@ -76,11 +90,15 @@ class pipeline {
   peak_refiner refiner_;
   activity_detector activity_;
   two_step_average average_;
-  sector_mapper sectors_;
+  mutable sector_mapper sectors_;
   potential_finder potential_;
   tracker tracker_;
   spectra spectra_;
-  energy_map map_;
+  mutable energy_map map_;
+  mutable bool maps_on_ = false;       // the map and the sector maps are computed every frame
+  mutable bool maps_current_ = false;  // ... and are this frame's
+  float activity_probability_ = 0.0f;  // this frame's, for the sector maps
+  void update_maps() const noexcept;
   std::array<double, static_cast<std::size_t>(stage::count)> stage_seconds_{};
   std::int64_t frames_ = 0;
 };
