@@ -37,6 +37,80 @@ constexpr double window_bin_correlation = 1.5;
 
 constexpr float tiny = 1e-20f;
 
+// One pair's band-bin inputs (complex values as interleaved floats), for pair_bins.
+struct pair_inputs {
+  const float *xi, *xj, *gi, *gj, *mi, *mj, *ri, *rj, *wt;  // spectra, band gains, |X|, |X|^(1 - beta), SNR weights
+  const float *power_i, *power_j, *mass, *rate;             // noise_cross_spectra::pair_estimate's
+};
+
+// One pair's band bins: c = X_i X_j*, the significant part of the learnt noise cross-spectrum removed and the
+// estimate updated with the uncleaned c (the arithmetic of noise_cross_spectra::pair_estimate::clean), then
+// Y = w A c / max(|X_i||X_j|, keep |N|). Bins where either magnitude is below `tiny` keep Y = 0 and the estimate.
+// Out per bin: the residual's share (added to residual), A where Y is set (amp), |Y|^2 (power).
+// Written for the compiler's vectoriser (four bins at a time with SSE): no branch, every select a 0/1 factor or a
+// choice between values already computed (GCC does not speculate a float operation out of a select: it might
+// trap), every denominator nonzero, min(1, a / n) as a / max(n, a) (equal for a >= 0, n > 0); and this file is
+// compiled with -fno-math-errno (CMakeLists.txt), without which sqrt stays scalar. Same values as the
+// bin-by-bin loop it replaced.
+void pair_bins(const pair_inputs& in, int count, float* __restrict noise, float* __restrict y,
+               float* __restrict residual, float* __restrict amp_out, float* __restrict power_out) noexcept {
+  const float* __restrict xi = in.xi;
+  const float* __restrict xj = in.xj;
+  const float* __restrict gi = in.gi;
+  const float* __restrict gj = in.gj;
+  const float* __restrict mi = in.mi;
+  const float* __restrict mj = in.mj;
+  const float* __restrict ri = in.ri;
+  const float* __restrict rj = in.rj;
+  const float* __restrict wt = in.wt;
+  const float* __restrict pi = in.power_i;
+  const float* __restrict pj = in.power_j;
+  const float* __restrict mass = in.mass;
+  const float* __restrict rate = in.rate;
+  for (int b = 0; b < count; ++b) {
+    const float valid = (mi[b] > tiny ? 1.0f : 0.0f) * (mj[b] > tiny ? 1.0f : 0.0f);
+    const float ar = xi[2 * b], ai = xi[2 * b + 1], br = xj[2 * b], bi = xj[2 * b + 1];
+    float cr = ar * br + ai * bi, ci = ai * br - ar * bi;
+    const float prod = mi[b] * mj[b];
+    const float amp = gi[b] * gj[b] * ri[b] * rj[b];
+    const float lr = noise[2 * b], li = noise[2 * b + 1];
+    const float rt = rate[b] * valid, w = wt[b];
+    noise[2 * b] = lr + rt * (cr - lr);
+    noise[2 * b + 1] = li + rt * (ci - li);
+    const float own = pi[b] * pj[b];
+    const float learnt2 = lr * lr + li * li, weight = 2.0f * mass[b] * learnt2;
+    const float significant = (own > 0.0f ? 1.0f : 0.0f) * (weight > own ? 1.0f : 0.0f);
+    const float larger = weight > own ? weight : own;
+    const float keep = significant * (1.0f - own / (larger + (1.0f - significant)));
+    cr -= lr * keep;
+    ci -= li * keep;
+    const float learnt_abs = std::sqrt(learnt2);
+    const float removed = keep * learnt_abs;
+    const float kept_norm = prod > removed ? prod : removed;
+    const float norm = kept_norm * valid + (1.0f - valid);
+    const float upper = norm > learnt_abs ? norm : learnt_abs;
+    residual[b] += valid * (w * amp * (learnt_abs / upper));
+    const float used = amp > 0.0f ? valid : 0.0f;
+    const float f = used * (w * amp / norm);
+    const float yr = cr * f, yi = ci * f;
+    y[2 * b] = yr;
+    y[2 * b + 1] = yi;
+    amp_out[b] = used * amp;
+    power_out[b] = yr * yr + yi * yi;
+  }
+}
+
+// Sum of n floats in double, four at a time (vectorised; differs from a sequential sum only in the double's last
+// bits).
+double block_sum(const float* x, int n) noexcept {
+  double acc[4] = {0, 0, 0, 0};
+  int k = 0;
+  for (; k + 4 <= n; k += 4)
+    for (int j = 0; j < 4; ++j) acc[j] += static_cast<double>(x[k + j]);
+  for (; k < n; ++k) acc[0] += static_cast<double>(x[k]);
+  return (acc[0] + acc[1]) + (acc[2] + acc[3]);
+}
+
 }  // namespace
 
 spectral_weighting::spectral_weighting(const settings& s)
@@ -109,6 +183,8 @@ srp_frequency::srp_frequency(const settings& s, const tdoa_table& tdoa)
   if (s.noise_reduction && s.noise_subtraction) {
     noise_.emplace(s, pairs_);
     residual_.assign(static_cast<std::size_t>(band_.count()), 0.0f);
+    amp_.assign(residual_.size(), 0.0f);
+    power_.assign(residual_.size(), 0.0f);
   }
   if (weighted_) {
     psf_weight_.assign(static_cast<std::size_t>(band_.count()), 0.0f);
@@ -200,44 +276,39 @@ void srp_frequency::cross_spectra_cleaned(const spectra& in) noexcept {
   }
   noise_->begin_frame(in.presence.data(), mag_.data(), num_bins);
   // FFTW's c2r overwrites its input, so the bins outside the band are cleared every frame (measured: cheaper
-  // than a plan with FFTW_PRESERVE_INPUT, which doubled the inverse transforms' time).
+  // than a plan with FFTW_PRESERVE_INPUT, which doubled the inverse transforms' time); every band bin is written.
   cfloat* y = ifft_.input();
-  std::memset(static_cast<void*>(y), 0, sizeof(cfloat) * static_cast<std::size_t>(num_bins) * num_pairs_);
+  for (int q = 0; q < num_pairs_; ++q) {
+    cfloat* yq = y + static_cast<std::size_t>(q) * num_bins;
+    std::fill(yq, yq + band.first, cfloat(0.0f, 0.0f));
+    std::fill(yq + band.last + 1, yq + num_bins, cfloat(0.0f, 0.0f));
+  }
   double s = 0, v = 0;
   std::fill(residual_.begin(), residual_.end(), 0.0f);
+  const int count = band.count();
   for (int q = 0; q < num_pairs_; ++q) {
     const auto [i, j] = pairs_[static_cast<std::size_t>(q)];
-    const cfloat* xi = in.channel(i);
-    const cfloat* xj = in.channel(j);
-    const float* gi = in.gain(i);
-    const float* gj = in.gain(j);
-    const float* mi = mag_.data() + static_cast<std::size_t>(i) * num_bins;
-    const float* mj = mag_.data() + static_cast<std::size_t>(j) * num_bins;
-    const float* ri = root_.data() + static_cast<std::size_t>(i) * num_bins;
-    const float* rj = root_.data() + static_cast<std::size_t>(j) * num_bins;
-    cfloat* yq = y + static_cast<std::size_t>(q) * num_bins;
+    const std::size_t off_i = static_cast<std::size_t>(i) * num_bins + static_cast<std::size_t>(band.first);
+    const std::size_t off_j = static_cast<std::size_t>(j) * num_bins + static_cast<std::size_t>(band.first);
     const noise_cross_spectra::pair_estimate nq = noise_->pair(static_cast<std::size_t>(q));
-    double sq = 0, vq = 0;
-    for (int k = band.first; k <= band.last; ++k) {
-      if (!(mi[k] > tiny) || !(mj[k] > tiny)) continue;
-      cfloat c = xi[k] * std::conj(xj[k]);
-      const float prod = mi[k] * mj[k];
-      const float amp = gi[k] * gj[k] * ri[k] * rj[k];  // |W_i W_j*|
-      const auto b = static_cast<std::size_t>(k - band.first);
-      const noise_cross_spectra::removal removed = nq.clean(b, c);
-      const float norm = std::max(prod, removed.keep * removed.learnt_abs);
-      // What is left of a removed coherent noise fluctuates with one sign in every pair (a single power |F(k)|^2
-      // drives them all), with a magnitude of about its expectation |N|: kept per bin for sigma. The noise is
-      // taken as fully coherent (one source: X_i X_j* = H_i H_j* |F|^2 in every frame).
-      residual_[b] += wt[k] * amp * std::min(1.0f, removed.learnt_abs / norm);
-      if (!(amp > 0.0f)) continue;
-      const cfloat yv = c * (wt[k] * amp / norm);
-      yq[k] = yv;
-      sq += amp;
-      vq += std::norm(yv);
-    }
-    s += sq;
-    v += vq;
+    const pair_inputs p{reinterpret_cast<const float*>(in.channel(i) + band.first),
+                        reinterpret_cast<const float*>(in.channel(j) + band.first),
+                        in.gain(i) + band.first,
+                        in.gain(j) + band.first,
+                        mag_.data() + off_i,
+                        mag_.data() + off_j,
+                        root_.data() + off_i,
+                        root_.data() + off_j,
+                        wt + band.first,
+                        nq.power_i(),
+                        nq.power_j(),
+                        nq.mass(),
+                        nq.rate()};
+    pair_bins(p, count, reinterpret_cast<float*>(nq.noise()),
+              reinterpret_cast<float*>(y + static_cast<std::size_t>(q) * num_bins + band.first), residual_.data(),
+              amp_.data(), power_.data());
+    s += block_sum(amp_.data(), count);
+    v += block_sum(power_.data(), count);
   }
   // S = sum over pairs and bins of 2 A; the noise variance of an energy is 2 sum |Y|^2 / S^2 (independent random
   // phases), times the window's bin correlation. The residual of a removed coherent noise is correlated across

@@ -7,12 +7,12 @@
 #include <set>
 
 #include "earshot/beam/grid.hpp"
+#include "earshot/beam/peak.hpp"
 #include "earshot/beam/srp.hpp"
 #include "earshot/beam/tdoa.hpp"
+#include "earshot/detect/activity.hpp"
 #include "earshot/filter/noise_cross_spectra.hpp"
 #include "earshot/pipeline/pipeline.hpp"
-#include "earshot/beam/peak.hpp"
-#include "earshot/detect/activity.hpp"
 #include "earshot/reduce/sector_maps.hpp"
 #include "earshot/reduce/two_step_average.hpp"
 #include "support.hpp"
@@ -254,4 +254,132 @@ TEST(srp, nearest_direction_is_found_off_grid) {
   std::sort(errors.begin(), errors.end());
   EXPECT_LT(errors[errors.size() / 2], 2.5);
   EXPECT_LT(errors.back(), 5.0);
+}
+
+namespace {
+// The k largest values of a map, largest first (ties: lower index first), as find_peak would rank them.
+std::vector<std::pair<float, std::size_t>> top_of(const energy_map& m, std::size_t k) {
+  std::vector<std::pair<float, std::size_t>> v;
+  for (std::size_t p = 0; p < m.values.size(); ++p) v.emplace_back(m.values[p], p);
+  std::partial_sort(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end(), [](const auto& a, const auto& b) {
+    return a.first > b.first || (a.first == b.first && a.second < b.second);
+  });
+  v.resize(k);
+  return v;
+}
+}  // namespace
+
+TEST(lag_search, cells_cover_the_grid_and_single_points_match_the_map) {
+  settings s = test::config("roman.conf");
+  const sphere_grid g(s.radii_m, s.recursion_depth);
+  const tdoa_table t(g, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
+  srp_frequency b(s, t);
+  EXPECT_EQ(b.search().num_points(), g.num_points());
+  EXPECT_EQ(b.search().num_cells(), g.num_spheres() * 162u);  // depth 4: cells of the depth-2 icosphere
+  const spectra sp = band_spectra(s, test::point_source_frame(s, from_spherical_deg(35, 12, 1.7), 3, 20.0));
+  energy_map m(g.num_points());
+  b.process(sp, m);
+  for (std::size_t p = 0; p < g.num_points(); p += 37) ASSERT_EQ(b.grid_energy(p), m.values[p]) << p;  // bit for bit
+}
+
+TEST(lag_search, finds_the_whole_maps_maxima_exactly_on_source_frames) {
+  settings s = test::config("roman.conf");
+  const sphere_grid g(s.radii_m, s.recursion_depth);
+  const tdoa_table t(g, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
+  srp_frequency b(s, t);
+  int exact = 0, trials = 0;
+  for (int i = 0; i < 12; ++i) {
+    const vec3 src = from_spherical_deg(-170.0 + 29.0 * i, -40.0 + 9.0 * i, 0.5 + 0.4 * i);
+    // SNR from 30 dB down to 0 dB: strong and weak sources.
+    const spectra sp =
+        band_spectra(s, test::point_source_frame(s, src, 50 + static_cast<std::uint64_t>(i), 30.0 - 2.5 * i));
+    energy_map m(g.num_points());
+    b.process(sp, m);
+    const auto want = top_of(m, 5);
+    peak_result got[5];
+    ASSERT_EQ(b.best(5, got), 5);
+    ++trials;
+    exact += b.search().last_exact();
+    if (!b.search().last_exact()) continue;
+    for (int k = 0; k < 5; ++k) {
+      EXPECT_EQ(got[k].index, want[static_cast<std::size_t>(k)].second) << "source " << i << " rank " << k;
+      EXPECT_EQ(got[k].energy, want[static_cast<std::size_t>(k)].first) << "source " << i << " rank " << k;
+    }
+    EXPECT_LT(b.search().last_cells(), 64);
+  }
+  EXPECT_EQ(exact, trials);  // a source's bounds prune: the search never settles
+}
+
+TEST(lag_search, noise_frames_settle_for_a_near_maximum_within_the_cell_budget) {
+  settings s = test::config("roman.conf");
+  const sphere_grid g(s.radii_m, s.recursion_depth);
+  const tdoa_table t(g, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
+  srp_frequency b(s, t);
+  std::mt19937_64 rng(9);
+  std::normal_distribution<float> normal;
+  double ratio_sum = 0;
+  for (int trial = 0; trial < 10; ++trial) {
+    audio_frame f(s.num_channels, s.frame_samples);
+    for (auto& v : f.samples) v = normal(rng);
+    energy_map m(g.num_points());
+    b.process(band_spectra(s, f), m);
+    const peak_result full = find_peak(m);
+    peak_result got;
+    ASSERT_EQ(b.best(1, &got), 1);
+    EXPECT_LE(b.search().last_cells(), 64);
+    EXPECT_LE(got.energy, full.energy);  // never above the true maximum
+    EXPECT_EQ(got.energy, m.values[got.index]);
+    ratio_sum += got.energy / full.energy;
+  }
+  EXPECT_GT(ratio_sum / 10, 0.8);  // close to it: the most promising cells hold most of the largest values
+}
+
+TEST(lag_search, two_step_average_from_correlations_equals_the_map_path) {
+  settings s = test::config("roman.conf");
+  s.average_frames = 4;
+  const sphere_grid g(s.radii_m, s.recursion_depth);
+  const tdoa_table t(g, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
+  srp_frequency b(s, t);
+  two_step_average by_map(s, g), by_lags(s, g, t.num_pairs() * static_cast<std::size_t>(b.layout().row));
+  const vec3 src = from_spherical_deg(-75, 20, 2.0);
+  for (int f = 0; f < 9; ++f) {
+    energy_map m(g.num_points());
+    b.process(band_spectra(s, test::point_source_frame(s, src, 70 + static_cast<std::uint64_t>(f), 10.0)), m);
+    bool has_a = false, has_b = false;
+    vec3 a{}, c{};
+    by_map.process(m, has_a, a);
+    by_lags.process(b.frame_rows(), b.frame_scale(), b.search(), has_b, c);
+    ASSERT_EQ(has_a, has_b) << f;
+    ASSERT_EQ(has_a, f >= 3);
+    if (has_a) {
+      EXPECT_LT(norm(a - c), 1e-4 * norm(a)) << f;  // float round-off of the sums' order only
+      EXPECT_LT(angle_between_deg(c, src), 3.0);
+    }
+  }
+}
+
+TEST(pipeline, maps_are_computed_when_asked_for_and_outputs_do_not_depend_on_it) {
+  const settings s = test::config("roman.conf");
+  pipeline lazy(s), eager(s);
+  eager.keep_maps(true);
+  EXPECT_FALSE(lazy.maps_on());
+  EXPECT_TRUE(eager.maps_on());
+  frame_result rl, re;
+  for (int f = 0; f < 6; ++f) {
+    const audio_frame in =
+        test::point_source_frame(s, from_spherical_deg(120, -5, 1.3), 90 + static_cast<std::uint64_t>(f), 15.0);
+    lazy.process(in, rl);
+    eager.process(in, re);
+    EXPECT_EQ(rl.peak_index, re.peak_index);
+    EXPECT_EQ(rl.peak_energy, re.peak_energy);
+    EXPECT_EQ(rl.refined.azimuth_deg, re.refined.azimuth_deg);
+    EXPECT_EQ(rl.estimate.azimuth_deg, re.estimate.azimuth_deg);
+    EXPECT_EQ(rl.potential.count, re.potential.count);
+  }
+  EXPECT_FALSE(lazy.maps_on());  // nobody asked
+  // The first ask computes this frame's map (not touched by the potential-source search) and turns them on.
+  const energy_map& m = lazy.energies();
+  EXPECT_TRUE(lazy.maps_on());
+  EXPECT_EQ(find_peak(m).index, rl.grid_max_index);
+  EXPECT_EQ(m.values, eager.energies().values);
 }

@@ -136,6 +136,7 @@ class srp_frequency final : public srp_beamformer {
   std::optional<noise_cross_spectra> noise_;  // with noise subtraction: N_ij
   std::vector<float> mag_, root_;             // num_channels x num_bins: |X_i|, |X_i|^(1 - beta)
   std::vector<float> residual_;               // band bins: sum over pairs of the removed noise's share of Y (for sigma)
+  std::vector<float> amp_, power_;            // band bins, one pair: A where Y is set, and |Y|^2 (to sum)
   double scale_ = 0;
   float noise_sigma_ = 0;
   std::vector<float> psf_weight_;  // band bins: w(k) sum_{i<j} g_i g_j of the frame last processed
