@@ -159,6 +159,7 @@ int command_eval(const eval_args& a) {
   eval::options opt;
   if (!a.configs.empty()) opt.radii_m = load_settings(a.configs.front()).radii_m;
   opt.azimuth_only = a.azimuth_only;
+  opt.estimate_settle_s = a.estimate_settle_s;
   opt.truth_name = a.truth;
   opt.estimates_name = a.estimates;
   const eval::report r = eval::evaluate(truth, est, opt);

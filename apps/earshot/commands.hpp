@@ -31,6 +31,7 @@ struct eval_args {
   std::string suite, work_dir;       ///< --suite DIR: render, run and score every scene for every config
   std::vector<std::string> scenes;   ///< --scene NAME: a subset of the suite
   bool json = false, azimuth_only = false;
+  double estimate_settle_s = -1.0;  ///< < 0: the run's own average window
 };
 struct demo_args {
   std::string output_dir = "demo-output";

@@ -78,6 +78,8 @@ int main(int argc, char** argv) {
   eval_cmd->add_flag("--json", ev.json, "Machine-readable output");
   auto* azimuth_opt =
       eval_cmd->add_flag("--azimuth-only", ev.azimuth_only, "Score azimuth only (planar arrays: up/down ambiguity)");
+  eval_cmd->add_option("--estimate-settle", ev.estimate_settle_s,
+                       "Seconds after a source changes before `estimate` is scored (default: the average's window)");
   auto* suite_opt = eval_cmd->add_option(
       "--suite", ev.suite, "Folder of scene files: render each for every --config, run it, score it, one table");
   eval_cmd->add_option("--scene", ev.scenes, "With --suite: only these scenes (file names without .scene), repeatable")
