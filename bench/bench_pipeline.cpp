@@ -97,7 +97,7 @@ void BM_post(benchmark::State& st) {
   for (auto _ : st) {
     const auto pk = find_peak(m);
     act.process(pk.energy, m.noise_sigma, ar);
-    avg.process(m, has, est);
+    avg.process(m, g.points()[pk.index], ar, has, est);
     sec.process(m, ar.probability);
     benchmark::DoNotOptimize(est);
   }

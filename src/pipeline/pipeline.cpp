@@ -101,10 +101,11 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   activity_.process(pk.energy, map_.noise_sigma, out.activity);
   lap(stage::activity);
   vec3 est;
+  const vec3 strongest = grid_.points()[pk.index];
   if (freq != nullptr)
-    average_.process(freq->frame_rows(), freq->frame_scale(), freq->search(), out.has_estimate, est);
+    average_.process(freq->frame_rows(), freq->frame_scale(), freq->search(), strongest, out.activity, out.has_estimate, est);
   else
-    average_.process(map_, out.has_estimate, est);
+    average_.process(map_, strongest, out.activity, out.has_estimate, est);
   lap(stage::average);
   activity_probability_ = out.activity.probability;
   maps_current_ = false;

@@ -13,6 +13,7 @@ two_step_average::two_step_average(const settings& s, const sphere_grid& grid)
       l_(std::min<int>(s.average_points, static_cast<int>(grid.num_points()))),
       width_(grid.num_points()),
       history_(static_cast<std::size_t>(n_) * width_, 0.0f),
+      snr_(static_cast<std::size_t>(n_), 0.0f),
       sum_(width_, 0.0),
       order_(grid.num_points()),
       best_(grid.num_points()) {}
@@ -23,33 +24,79 @@ two_step_average::two_step_average(const settings& s, const sphere_grid& grid, s
       l_(std::min<int>(s.average_points, static_cast<int>(grid.num_points()))),
       width_(row_values),
       history_(static_cast<std::size_t>(n_) * width_, 0.0f),
+      snr_(static_cast<std::size_t>(n_), 0.0f),
       sum_(width_, 0.0),
       sum_rows_(width_, 0.0f),
       hits_(std::min(grid.num_points(), static_cast<std::size_t>(l_) + 1)),
       order_(hits_.size()),
       best_(hits_.size()) {}
 
-bool two_step_average::add(const float* values, float scale) noexcept {
+bool two_step_average::add(const float* values, float scale, vec3 strongest, const activity_result& act) noexcept {
+  snr_[static_cast<std::size_t>(next_)] = act.active && std::isfinite(act.snr) ? act.snr : 0.0f;
   float* slot = history_.data() + static_cast<std::size_t>(next_) * width_;
+  const bool full = window_ == n_;  // then the slot holds the frame that leaves the window
   for (std::size_t p = 0; p < width_; ++p) {
     const float v = values[p] * scale;
-    sum_[p] += static_cast<double>(v) - slot[p];
+    sum_[p] += static_cast<double>(v) - (full ? slot[p] : 0.0f);
     slot[p] = v;
   }
+  if (act.active)
+    strongest_[static_cast<std::size_t>(active_run_++ % jump_frames)] = strongest;
+  else
+    active_run_ = 0;
   next_ = (next_ + 1) % n_;
-  if (next_ == 0) {
-    // Once per window, recompute the running sum exactly so float/double round-off cannot drift.
-    std::fill(sum_.begin(), sum_.end(), 0.0);
-    for (int f = 0; f < n_; ++f)
-      for (std::size_t p = 0; p < width_; ++p) sum_[p] += history_[static_cast<std::size_t>(f) * width_ + p];
-  }
-  seen_ = std::min(seen_ + 1, n_);
-  return seen_ >= n_;
+  window_ = std::min(window_ + 1, n_);
+  // Once per window, recompute the running sum exactly so float/double round-off cannot drift.
+  if (++since_exact_ >= n_) recompute_sum();
+  return window_ >= n_ || restarted_;
 }
 
-void two_step_average::process(const energy_map& map, bool& has_estimate, vec3& estimate) noexcept {
-  has_estimate = add(map.values.data(), 1.0f);
+void two_step_average::recompute_sum() noexcept {
+  std::fill(sum_.begin(), sum_.end(), 0.0);
+  for (int k = 1; k <= window_; ++k) {
+    const std::size_t f = static_cast<std::size_t>((next_ - k + n_) % n_);
+    for (std::size_t p = 0; p < width_; ++p) sum_[p] += history_[f * width_ + p];
+  }
+  since_exact_ = 0;
+}
+
+bool two_step_average::jumped(vec3 estimate) const noexcept {
+  if (n_ <= jump_frames || active_run_ < jump_frames) return false;
+  const vec3 newest = strongest_[static_cast<std::size_t>((active_run_ - 1) % jump_frames)];
+  for (const vec3& d : strongest_)
+    if (angle_between_deg(d, newest) > jump_spread_deg || angle_between_deg(d, estimate) <= jump_angle_deg)
+      return false;
+  double recent = 0, window = 0;
+  int window_active = 0;
+  for (int k = 1; k <= window_; ++k) {
+    const float v = snr_[static_cast<std::size_t>((next_ - k + n_) % n_)];
+    if (k <= jump_frames) recent += v;
+    if (v > 0) {
+      window += v;
+      ++window_active;
+    }
+  }
+  return window_active == 0 || recent / jump_frames >= jump_snr_ratio * window / window_active;
+}
+
+bool two_step_average::restart_if_jumped(vec3 estimate) noexcept {
+  if (!jumped(estimate)) return false;
+  window_ = jump_frames;
+  restarted_ = true;
+  ++restarts_;
+  recompute_sum();
+  return true;
+}
+
+void two_step_average::process(const energy_map& map, vec3 strongest, const activity_result& act, bool& has_estimate,
+                               vec3& estimate) noexcept {
+  has_estimate = add(map.values.data(), 1.0f, strongest, act);
   if (!has_estimate) return;
+  estimate = map_estimate();
+  if (restart_if_jumped(estimate)) estimate = map_estimate();
+}
+
+vec3 two_step_average::map_estimate() noexcept {
   // The l best points and the first one left out: one pass keeping a small sorted list (l is small), far
   // cheaper than sorting all points.
   const std::size_t points = grid_.num_points();
@@ -67,13 +114,18 @@ void two_step_average::process(const energy_map& map, bool& has_estimate, vec3& 
     order_[i] = static_cast<std::uint32_t>(p);
     best_[i] = v;
   }
-  estimate = weighted_mean(kept);
+  return weighted_mean(kept);
 }
 
-void two_step_average::process(const float* rows, float scale, lag_search& search, bool& has_estimate,
-                               vec3& estimate) noexcept {
-  has_estimate = add(rows, scale);
+void two_step_average::process(const float* rows, float scale, lag_search& search, vec3 strongest,
+                               const activity_result& act, bool& has_estimate, vec3& estimate) noexcept {
+  has_estimate = add(rows, scale, strongest, act);
   if (!has_estimate) return;
+  estimate = rows_estimate(search);
+  if (restart_if_jumped(estimate)) estimate = rows_estimate(search);
+}
+
+vec3 two_step_average::rows_estimate(lag_search& search) noexcept {
   for (std::size_t t = 0; t < width_; ++t) sum_rows_[t] = static_cast<float>(sum_[t]);
   const auto kept =
       static_cast<std::size_t>(search.best(sum_rows_.data(), static_cast<int>(hits_.size()), hits_.data()));
@@ -81,7 +133,7 @@ void two_step_average::process(const float* rows, float scale, lag_search& searc
     order_[i] = hits_[i].index;
     best_[i] = hits_[i].energy;
   }
-  estimate = weighted_mean(kept);
+  return weighted_mean(kept);
 }
 
 vec3 two_step_average::weighted_mean(std::size_t kept) const noexcept {
@@ -92,7 +144,7 @@ vec3 two_step_average::weighted_mean(std::size_t kept) const noexcept {
   double total = 0;
   vec3 acc{};
   for (std::size_t i = 0; i < kept; ++i) {
-    const double w = std::max((best_[i] - base) / n_, 0.0);
+    const double w = std::max(best_[i] - base, 0.0);  // a common 1 / window cancels
     acc = acc + w * grid_.points()[order_[i]];
     total += w;
   }

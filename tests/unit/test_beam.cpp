@@ -347,8 +347,9 @@ TEST(lag_search, two_step_average_from_correlations_equals_the_map_path) {
     b.process(band_spectra(s, test::point_source_frame(s, src, 70 + static_cast<std::uint64_t>(f), 10.0)), m);
     bool has_a = false, has_b = false;
     vec3 a{}, c{};
-    by_map.process(m, has_a, a);
-    by_lags.process(b.frame_rows(), b.frame_scale(), b.search(), has_b, c);
+    const vec3 strongest = g.points()[find_peak(m).index];
+    by_map.process(m, strongest, activity_result{true, 1.0f, 10.0f, 0.0f}, has_a, a);
+    by_lags.process(b.frame_rows(), b.frame_scale(), b.search(), strongest, activity_result{true, 1.0f, 10.0f, 0.0f}, has_b, c);
     ASSERT_EQ(has_a, has_b) << f;
     ASSERT_EQ(has_a, f >= 3);
     if (has_a) {

@@ -41,11 +41,11 @@ TEST(post, two_step_average_is_null_until_n_frames_then_weights_the_l_best) {
   m.values[20] = 0.2f;
   bool has = true;
   vec3 est;
-  avg.process(m, has, est);
+  avg.process(m, g.points()[find_peak(m).index], activity_result{true, 1.0f, 10.0f, 0.0f}, has, est);
   EXPECT_FALSE(has);
-  avg.process(m, has, est);
+  avg.process(m, g.points()[find_peak(m).index], activity_result{true, 1.0f, 10.0f, 0.0f}, has, est);
   EXPECT_FALSE(has);
-  avg.process(m, has, est);
+  avg.process(m, g.points()[find_peak(m).index], activity_result{true, 1.0f, 10.0f, 0.0f}, has, est);
   ASSERT_TRUE(has);
   const vec3 expected = (2.0 / 3.0) * g.points()[5] + (1.0 / 3.0) * g.points()[9];
   EXPECT_NEAR(norm(est - expected), 0.0, 1e-6);
@@ -54,8 +54,74 @@ TEST(post, two_step_average_is_null_until_n_frames_then_weights_the_l_best) {
   m.values[100] = 0.9f;
   m.values[101] = 0.9f;
   m.values[7] = 0.1f;
-  for (int i = 0; i < 3; ++i) avg.process(m, has, est);
+  for (int i = 0; i < 3; ++i) avg.process(m, g.points()[find_peak(m).index], activity_result{true, 1.0f, 10.0f, 0.0f}, has, est);
   EXPECT_NEAR(norm(est - 0.5 * (g.points()[100] + g.points()[101])), 0.0, 1e-6);
+}
+
+namespace {
+// Feeds `frames` frames of one map (its strongest point at index `at`) to `avg`; returns the last estimate.
+vec3 feed(two_step_average& avg, const sphere_grid& g, std::size_t at, int frames, bool& has, bool active = true,
+          float snr = 10.0f) {
+  energy_map m(g.num_points());
+  std::fill(m.values.begin(), m.values.end(), 0.0f);
+  m.values[at] = 1.0f;
+  vec3 est{};
+  for (int i = 0; i < frames; ++i) avg.process(m, g.points()[at], activity_result{active, 1.0f, snr, 0.0f}, has, est);
+  return est;
+}
+}  // namespace
+
+TEST(post, two_step_average_follows_a_jump_within_jump_frames_and_not_stray_frames) {
+  settings s = small();
+  s.average_frames = 20;
+  s.average_points = 1;
+  const sphere_grid g(s.radii_m, s.recursion_depth);
+  std::size_t far = 0;  // the point most opposite point 0
+  for (std::size_t p = 0; p < g.num_points(); ++p)
+    if (angle_between_deg(g.points()[p], g.points()[0]) > angle_between_deg(g.points()[far], g.points()[0])) far = p;
+  bool has = false;
+  {
+    // Stray frames elsewhere, fewer than jump_frames in a row, do not restart the window.
+    two_step_average avg(s, g);
+    feed(avg, g, 0, 20, has);
+    ASSERT_TRUE(has);
+    for (int k = 0; k < 3; ++k) {
+      feed(avg, g, far, two_step_average::jump_frames - 1, has);
+      feed(avg, g, 0, 3, has);
+    }
+    EXPECT_EQ(avg.restarts(), 0);
+    EXPECT_EQ(avg.window(), 20);
+    // Inactive frames (a steady fan in a pause) never restart it, however many.
+    feed(avg, g, far, 8, has, false);
+    EXPECT_EQ(avg.restarts(), 0);
+    // Nor do active frames around them: the run of active frames starts again after an inactive one. (The
+    // eight inactive frames made `far` the estimate; the active frames at point 0 restart it there.)
+    feed(avg, g, 0, 20, has);
+    const auto restarts = avg.restarts();
+    for (int k = 0; k < 3; ++k) {
+      feed(avg, g, far, two_step_average::jump_frames - 1, has);
+      feed(avg, g, far, 1, has, false);
+    }
+    EXPECT_EQ(avg.restarts(), restarts);
+    // Nor do active frames weaker than the window's: a quieter source heard in the pauses of a louder one.
+    feed(avg, g, 0, 20, has);
+    const auto before_weak = avg.restarts();
+    feed(avg, g, far, 2 * two_step_average::jump_frames, has, true, 5.0f);
+    EXPECT_EQ(avg.restarts(), before_weak);
+  }
+  two_step_average avg(s, g);
+  EXPECT_LT(angle_between_deg(feed(avg, g, 0, 20, has), g.points()[0]), 1.0);
+  // A jump: after jump_frames frames at the new place the estimate is there (without the restart, 16 of the 20
+  // frames would still hold the old place, and the estimate would stay there for 6 more frames).
+  const vec3 est = feed(avg, g, far, two_step_average::jump_frames, has);
+  ASSERT_TRUE(has);
+  EXPECT_LT(angle_between_deg(est, g.points()[far]), 1.0);
+  EXPECT_EQ(avg.restarts(), 1);
+  EXPECT_EQ(avg.window(), two_step_average::jump_frames);
+  // The window grows back to n and stays there.
+  EXPECT_LT(angle_between_deg(feed(avg, g, far, 30, has), g.points()[far]), 1.0);
+  EXPECT_EQ(avg.window(), 20);
+  EXPECT_EQ(avg.restarts(), 1);
 }
 
 TEST(post, activity_needs_a_peak_well_above_noise_and_learns_a_steady_floor) {

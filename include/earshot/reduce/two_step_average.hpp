@@ -1,9 +1,17 @@
 // SPDX-License-Identifier: MIT
 // The paper's estimate (section 3.4): the mean energy per grid point over the last n frames, then the
 // energy-weighted mean position of the l points with the highest mean energy; none until n frames were seen.
+// A moved source restarts the window: when each of the last jump_frames frames is active (holds a source, not
+// only a steady fan or silence: detect/activity), their mean peak SNR is at least that of the active frames in
+// the window (a quieter source heard in the pauses of a louder one is not a jump), and each has its strongest
+// point in one
+// direction (within jump_spread_deg of the newest) that lies over jump_angle_deg from the estimate, the average
+// keeps only those frames and grows back to n from there, so the estimate follows a jump within about
+// jump_frames hops instead of trailing it for up to n (docs/decisions.md, "The estimate after a jump").
 // process() is noexcept and allocation-free.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -21,26 +29,47 @@ namespace earshot {
 /// the map path up to float round-off (the sums are taken in a different order).
 class two_step_average {
  public:
+  static constexpr int jump_frames = 4;
+  static constexpr double jump_angle_deg = 25.0;
+  static constexpr double jump_spread_deg = 12.0;
+  static constexpr double jump_snr_ratio = 1.0;
+
   two_step_average(const settings& s, const sphere_grid& grid);
   /// The correlation path: `row_values` = pairs x upsampled lags per frame (srp_frequency::layout()).
   two_step_average(const settings& s, const sphere_grid& grid, std::size_t row_values);
-  /// Adds a frame's map; sets has_estimate and estimate.
-  void process(const energy_map& map, bool& has_estimate, vec3& estimate) noexcept;
+  /// Adds a frame's map, the position of its strongest point and whether the frame is active; sets has_estimate
+  /// and estimate.
+  void process(const energy_map& map, vec3 strongest, const activity_result& act, bool& has_estimate, vec3& estimate) noexcept;
   /// Adds a frame's correlations `rows` (row_values of them) times `scale`, searched with `search`.
-  void process(const float* rows, float scale, lag_search& search, bool& has_estimate, vec3& estimate) noexcept;
+  void process(const float* rows, float scale, lag_search& search, vec3 strongest, const activity_result& act,
+               bool& has_estimate, vec3& estimate) noexcept;
+  /// Frames in the average now: n, or fewer after a restart.
+  int window() const noexcept { return window_; }
+  /// How many times a jump restarted the window.
+  std::int64_t restarts() const noexcept { return restarts_; }
 
  private:
   const sphere_grid& grid_;
   int n_, l_;
   std::size_t width_;            // values per frame: grid points, or row_values
   std::vector<float> history_;   // n x width_
+  std::vector<float> snr_;       // n: each frame's peak SNR, 0 when inactive (the same ring as history_)
   std::vector<double> sum_;      // width_
   std::vector<float> sum_rows_;  // the correlation path: sum_ in float, to search
   std::vector<lag_search::hit> hits_;
   std::vector<std::uint32_t> order_;  // the best points, best first
   std::vector<double> best_;          // their summed energies
-  int next_ = 0, seen_ = 0;
-  bool add(const float* values, float scale) noexcept;  // into history_ and sum_; whether n frames were seen
+  std::array<vec3, jump_frames> strongest_{};  // the strongest point of each of the recent active frames, a ring
+  int next_ = 0, window_ = 0, since_exact_ = 0;
+  std::int64_t active_run_ = 0, restarts_ = 0;  // active_run_: active frames in a row up to now
+  bool restarted_ = false;
+  // Into history_ and sum_; whether an estimate is due (n frames seen, or a restart).
+  bool add(const float* values, float scale, vec3 strongest, const activity_result& act) noexcept;
+  void recompute_sum() noexcept;  // sum_ over the newest window_ frames
+  bool jumped(vec3 estimate) const noexcept;
+  bool restart_if_jumped(vec3 estimate) noexcept;  // whether it restarted (then sum_ holds jump_frames frames)
+  vec3 map_estimate() noexcept;
+  vec3 rows_estimate(lag_search& search) noexcept;
   vec3 weighted_mean(std::size_t kept) const noexcept;  // from order_ and best_ (kept of them, l + 1 at most)
 };
 
