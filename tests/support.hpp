@@ -3,12 +3,13 @@
 // FFT phase shifts: exact for the middle of a long periodic signal), and running the earshot program.
 #pragma once
 
+#include <unistd.h>
+
 #include <cmath>
 #include <complex>
 #include <cstdio>
 #include <numbers>
 #include <random>
-#include <unistd.h>
 #include <string>
 #include <vector>
 
@@ -50,7 +51,8 @@ inline audio_frame point_source_frame(const settings& s, vec3 pos, std::uint64_t
   const std::size_t offset = n / 2;
   for (int m = 0; m < m_count; ++m)
     for (int i = 0; i < s.frame_samples; ++i) {
-      const float v = inv.output()[static_cast<std::size_t>(m) * n + offset + static_cast<std::size_t>(i)] / static_cast<float>(n);
+      const float v =
+          inv.output()[static_cast<std::size_t>(m) * n + offset + static_cast<std::size_t>(i)] / static_cast<float>(n);
       f.channel(m)[i] = v;
       power += static_cast<double>(v) * v;
     }
@@ -98,6 +100,8 @@ inline int run_command(const std::string& cmd, std::string* out = nullptr) {
 #include <iterator>
 #include <nlohmann/json.hpp>
 
+#include "earshot/sim/scene.hpp"
+
 namespace earshot::test {
 
 /// A fresh temporary directory for one test.
@@ -114,6 +118,27 @@ inline void write_file(const std::string& path, const std::string& text) {
 }
 
 inline std::string earshot_cmd() { return std::string(EARSHOT_BINARY); }
+
+/// `seconds` of white noise from azimuth 30, elevation 10, 2 m, rendered by the simulator for roman.conf's array
+/// (6 channels at 48 kHz), interleaved.
+inline std::vector<float> one_source_noise(double seconds) {
+  const settings s = config("roman.conf");
+  sim::scene sc;
+  sc.duration_s = seconds;
+  sim::source_spec src;
+  src.positions.push_back({0, from_spherical_deg(30, 10, 2)});
+  sc.sources.push_back(src);
+  return sim::render(sc, s).interleaved;
+}
+
+/// Every line of a JSON Lines file, parsed.
+inline std::vector<nlohmann::json> read_lines(const std::string& path) {
+  std::ifstream in(path);
+  std::vector<nlohmann::json> lines;
+  std::string line;
+  while (std::getline(in, line)) lines.push_back(nlohmann::json::parse(line));
+  return lines;
+}
 
 inline std::string read_text(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
@@ -143,13 +168,16 @@ inline nlohmann::json simulate_run_eval(const std::string& dir, const std::strin
   const std::string e = earshot_cmd();
   std::string out;
   if (run_command(e + " simulate --config " + config_path + " --scene " + dir + "/scene.scene --output " + dir +
-                  "/in.wav --truth " + dir + "/truth.json 2>&1", &out) != 0)
+                      "/in.wav --truth " + dir + "/truth.json 2>&1",
+                  &out) != 0)
     throw std::runtime_error("simulate failed: " + out);
   if (run_command(e + " run --config " + config_path + " --input " + dir + "/in.wav --output " + dir + "/out.jsonl " +
-                  run_flags + " 2>&1", &out) != 0)
+                      run_flags + " 2>&1",
+                  &out) != 0)
     throw std::runtime_error("run failed: " + out);
   if (run_command(e + " eval --json --truth " + dir + "/truth.json --estimates " + dir + "/out.jsonl --config " +
-                  config_path + " " + eval_flags, &out) != 0)
+                      config_path + " " + eval_flags,
+                  &out) != 0)
     throw std::runtime_error("eval failed: " + out);
   return nlohmann::json::parse(out);
 }
@@ -159,7 +187,8 @@ inline std::string hopping_scene(const std::string& signal, const std::vector<ve
                                  std::uint64_t seed) {
   std::string s = "scene{\n  duration: " + std::to_string(hop_s * static_cast<double>(aed.size())) +
                   "\n  seed: " + std::to_string(seed) + "\n  snr_db: " + std::to_string(snr_db) +
-                  "\n  source_1{\n    signal: " + signal + "\n    motion: hop\n    hop_s: " + std::to_string(hop_s) + "\n";
+                  "\n  source_1{\n    signal: " + signal + "\n    motion: hop\n    hop_s: " + std::to_string(hop_s) +
+                  "\n";
   for (std::size_t i = 0; i < aed.size(); ++i)
     s += "    position_" + std::to_string(i + 1) + "{ azimuth: " + std::to_string(aed[i].x) +
          " elevation: " + std::to_string(aed[i].y) + " distance: " + std::to_string(aed[i].z) + " }\n";

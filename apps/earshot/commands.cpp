@@ -9,14 +9,18 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <iterator>
+#include <optional>
 #include <sstream>
 
 #include "earshot/capture/file_source.hpp"
 #include "earshot/config/settings.hpp"
+#include "earshot/core/diagnostics.hpp"
 #include "earshot/core/error.hpp"
 #include "earshot/default_config.hpp"
 #include "earshot/eval/eval.hpp"
 #include "earshot/eval/suite.hpp"
+#include "earshot/io/run_reader.hpp"
 #include "earshot/run/json_lines_sink.hpp"
 #ifdef EARSHOT_HAVE_ROS
 #include "earshot/run/ros_sink.hpp"
@@ -35,14 +39,17 @@ namespace earshot::cli {
 
 namespace {
 
+// A truth file: FILE:LINE:COL for a syntax error, the file named for a number out of range (io/run_reader.hpp).
 nlohmann::json read_json_file(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw input_error(diagnostic{path, 0, 0, "", "", "cannot open the file (missing or unreadable)"});
-  try {
-    return nlohmann::json::parse(in);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw input_error(diagnostic{path, 0, 0, "", "", std::string("not valid JSON: ") + e.what()});
-  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in || std::filesystem::is_directory(path))
+    throw input_error(diagnostic{path, 0, 0, "", "", "cannot open the file (missing or unreadable)"});
+  const std::string text{std::istreambuf_iterator<char>(in), {}};
+  io::problem_list problems(path);
+  std::optional<nlohmann::json> j =
+      io::parse_json(text, 0, "expected the truth JSON written by earshot simulate", problems);
+  problems.throw_if_any();
+  return std::move(*j);
 }
 
 }  // namespace
@@ -81,8 +88,8 @@ int command_run(const run_args& a, const std::atomic<bool>& stop) {
     std::cout << to_config_text(s);
     return 0;
   }
-  if (a.jack) return command_run_jack(a, s, stop);  // live: the same runner and sinks, a JACK source
-  file_source source(a.input, s, a.resample);       // the input is checked before the output is touched
+  if (a.jack) return command_run_jack(a, s, stop);    // live: the same runner and sinks, a JACK source
+  file_source source(a.input, s, a.resample, &stop);  // the input is checked before the output is touched
   runner r(s);
   run_options opt;
   opt.sector_maps = a.sector_maps;
@@ -104,7 +111,11 @@ int command_run(const run_args& a, const std::atomic<bool>& stop) {
   const double hop_s = s.hop_samples / s.sample_rate_hz;
   progress_sink progress(static_cast<std::int64_t>(source.duration_s() / hop_s) + 1);
   if (!a.no_progress && isatty(STDERR_FILENO)) r.add_sink(progress);
-  r.run(source, opt);
+  const run_summary sum = r.run(source, opt);
+  if (sum.end_reason == "input_error") {  // the output holds every frame before it, then stats and end
+    std::cerr << "earshot: failure: " << printable(a.input) << ": " << printable(sum.end_message) << "\n";
+    return 1;
+  }
   return 0;
 }
 

@@ -12,6 +12,7 @@
 #include <iostream>
 
 #include "commands.hpp"
+#include "earshot/core/diagnostics.hpp"
 #include "earshot/core/error.hpp"
 #include "jack_commands.hpp"
 #include "plot.hpp"
@@ -154,14 +155,17 @@ int main(int argc, char** argv) {
     }
     if (*demo_cmd) return command_demo(demo, stop_requested);
     if (*ports_cmd) return command_ports(ports_server);
+  } catch (const earshot::interrupted& e) {
+    std::cerr << "earshot: " << earshot::printable(e.what(), 2000) << "; nothing written\n";
+    return 0;
   } catch (const earshot::input_error& e) {
     for (const auto& p : e.problems()) std::cerr << "earshot: error: " << p.to_string() << "\n";
     return 2;
   } catch (const earshot::runtime_failure& e) {
-    std::cerr << "earshot: failure: " << e.what() << "\n";
+    std::cerr << "earshot: failure: " << earshot::printable(e.what(), 2000) << "\n";
     return 1;
   } catch (const std::exception& e) {
-    std::cerr << "earshot: failure: " << e.what() << "\n";
+    std::cerr << "earshot: failure: " << earshot::printable(e.what(), 2000) << "\n";
     return 1;
   }
   return 2;

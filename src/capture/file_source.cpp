@@ -1,11 +1,21 @@
 // SPDX-License-Identifier: MIT
 #include "earshot/capture/file_source.hpp"
 
+#include <fcntl.h>
+#include <poll.h>
 #include <sndfile.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
+#include <cerrno>
 #include <cmath>
-#include <fstream>
+#include <cstdlib>
+#include <cstring>
+#include <system_error>
+#include <thread>
+#include <utility>
 #include <vector>
 
 #include "earshot/capture/hop_framer.hpp"
@@ -14,9 +24,93 @@
 
 namespace earshot {
 
+namespace {
+
+// A named pipe is read through a pipe of our own, fed by a thread that waits for the writer and for data with
+// poll() and watches the stop flag: SIGINT/SIGTERM then end the run even when no writer ever came (open() of a
+// FIFO blocks until one does) or a writer stalls (libsndfile's read() blocks and retries on EINTR). On stop, or
+// when the writer closes, the thread closes its end, and libsndfile sees the end of the stream.
+class fifo_pump {
+ public:
+  fifo_pump(const std::string& path, const std::atomic<bool>* stop) : stop_(stop) {
+    fifo_ = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);  // never blocks, writer or not
+    if (fifo_ < 0) throw std::system_error(errno, std::generic_category());
+    int ends[2];
+    if (::pipe2(ends, O_CLOEXEC) != 0) {
+      const int e = errno;
+      ::close(fifo_);
+      throw std::system_error(e, std::generic_category());
+    }
+    read_end_ = ends[0];
+    write_end_ = ends[1];
+    ::fcntl(write_end_, F_SETFL, O_NONBLOCK);
+    thread_ = std::thread([this] { pump(); });
+  }
+  ~fifo_pump() {
+    closing_.store(true);
+    thread_.join();
+    if (read_end_ >= 0) ::close(read_end_);
+  }
+  fifo_pump(const fifo_pump&) = delete;
+  fifo_pump& operator=(const fifo_pump&) = delete;
+
+  /// The end libsndfile reads; the caller owns it from now on.
+  int release_read_end() noexcept { return std::exchange(read_end_, -1); }
+  /// Whether the stop flag ended the stream (rather than the writer).
+  bool stopped() const noexcept { return stopped_.load(); }
+
+ private:
+  bool quit() {
+    if (stop_ != nullptr && stop_->load()) stopped_.store(true);
+    return stopped_.load() || closing_.load();
+  }
+  // Waits up to 100 ms for `events` on fd; false when it is time to quit.
+  bool wait(int fd, short events) {
+    pollfd p{fd, events, 0};
+    while (!quit()) {
+      const int n = ::poll(&p, 1, 100);
+      if (n > 0) return true;
+      if (n < 0 && errno != EINTR) return false;
+    }
+    return false;
+  }
+  // Writes all of buf[0..n) to our pipe; false when the reader is gone or it is time to quit.
+  bool forward(const char* buf, ssize_t n) {
+    for (ssize_t done = 0; done < n;) {
+      const ssize_t w = ::write(write_end_, buf + done, static_cast<std::size_t>(n - done));
+      if (w > 0)
+        done += w;
+      else if (w < 0 && errno != EAGAIN && errno != EINTR)
+        return false;
+      else if (!wait(write_end_, POLLOUT))
+        return false;
+    }
+    return true;
+  }
+  void pump() {
+    std::vector<char> buf(1 << 16);
+    while (wait(fifo_, POLLIN)) {
+      const ssize_t n = ::read(fifo_, buf.data(), buf.size());
+      if (n == 0) break;  // the writer closed
+      if (n < 0 && (errno == EAGAIN || errno == EINTR)) continue;
+      if (n < 0 || !forward(buf.data(), n)) break;
+    }
+    ::close(write_end_);
+    ::close(fifo_);
+  }
+
+  const std::atomic<bool>* stop_;
+  std::atomic<bool> closing_{false}, stopped_{false};
+  int fifo_ = -1, read_end_ = -1, write_end_ = -1;
+  std::thread thread_;
+};
+
+}  // namespace
+
 struct file_source::impl {
   impl(int channels, int frame, int hop) : channels(channels), framer(channels, frame, hop) {}
   SNDFILE* file = nullptr;
+  std::unique_ptr<fifo_pump> pump;  // a named pipe as input
   std::unique_ptr<resampler> converter;
   bool file_done = false, converter_done = false, stopped = false, finished = false;
   int channels;
@@ -25,29 +119,86 @@ struct file_source::impl {
   std::vector<float> pending;  // interleaved input not yet consumed by the converter
   std::vector<float> ready;    // interleaved samples at the configured rate, not yet framed
   std::vector<float> converted;
-  std::size_t ready_pos = 0;  // frames consumed from `ready`
-  std::int64_t position = 0;  // stream samples given to the framer
+  std::size_t ready_pos = 0;     // frames consumed from `ready`
+  std::int64_t announced = 0;    // frames the header announces (0: unknown)
+  std::int64_t file_frames = 0;  // frames read from the file (before any conversion)
+  std::string header_claim;      // what the header claims beyond the file's end, when it does
+  std::string decode_error;      // set when the input ended early: truncated or corrupted data
+  std::int64_t position = 0;     // stream samples given to the framer
 
   std::size_t ready_frames() const noexcept { return ready.size() / static_cast<std::size_t>(channels) - ready_pos; }
   bool exhausted() const noexcept { return file_done && (!converter || converter_done); }
+  // At the end of the data: whether it all came (a decode error, a file cut short, a header that announces more
+  // frames than came), recorded in decode_error.
+  void check_complete() {
+    const std::string kept = " (the frames before it are kept)";
+    if (sf_error(file) != SF_ERR_NO_ERROR)
+      decode_error = "decoding failed after " + std::to_string(file_frames) +
+                     (announced > 0 ? " of " + std::to_string(announced) : std::string()) +
+                     " samples per channel: " + sf_strerror(file) + kept;
+    else if (announced > 0 && file_frames < announced)
+      decode_error = "the audio data ends after " + std::to_string(file_frames) + " of the " +
+                     std::to_string(announced) + " samples per channel its header announces (corrupted or cut short)" +
+                     kept;
+    else if (!header_claim.empty())
+      decode_error =
+          "the file is cut short: its header announces more audio data than it holds (libsndfile: " + header_claim +
+          ")" + kept;
+  }
 };
 
-file_source::file_source(const std::string& path, const settings& s, bool resample)
+file_source::file_source(const std::string& path, const settings& s, bool resample, const std::atomic<bool>* stop)
     : impl_(std::make_unique<impl>(s.num_channels, s.frame_samples, s.hop_samples)), rate_(s.sample_rate_hz) {
   auto fail = [&](const std::string& what) { throw input_error(diagnostic{path, 0, 0, "", "", what}); };
-  {
-    std::ifstream probe(path, std::ios::binary);
-    if (!probe) fail("cannot open the input file (missing or unreadable)");
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0)
+    fail(std::string("cannot open the input file (missing or unreadable): ") + std::strerror(errno));
+  if (S_ISDIR(st.st_mode)) fail("is a directory, not an audio file (give a WAV or FLAC file)");
+  int fd = -1;
+  if (S_ISFIFO(st.st_mode)) {
+    try {
+      impl_->pump = std::make_unique<fifo_pump>(path, stop);
+    } catch (const std::system_error& e) {
+      fail(std::string("cannot open the named pipe: ") + e.code().message());
+    }
+    fd = impl_->pump->release_read_end();
+  } else {
+    fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);  // O_NONBLOCK: a device never holds us here
+    if (fd < 0) fail(std::string("cannot open the input file (missing or unreadable): ") + std::strerror(errno));
+    ::fcntl(fd, F_SETFL, 0);
   }
   SF_INFO info{};
-  impl_->file = sf_open(path.c_str(), SFM_READ, &info);
-  if (!impl_->file) fail(std::string("not a readable audio file (WAV, FLAC, ...): ") + sf_strerror(nullptr));
+  impl_->file = sf_open_fd(fd, SFM_READ, &info, SF_TRUE);  // owns fd from here, even when it fails
+  if (!impl_->file) {
+    if (impl_->pump && impl_->pump->stopped())
+      throw interrupted("stopped by SIGINT/SIGTERM before the named pipe " + path + " gave an audio header");
+    fail(std::string("not a readable audio file (WAV, FLAC, ...): ") + sf_strerror(nullptr));
+  }
   file_rate_ = info.samplerate;
   if (info.channels != s.num_channels)
     fail("the file has " + std::to_string(info.channels) +
          " channels but the config (jack.max_number_of_channel) has " + std::to_string(s.num_channels) +
          " microphones");
   if (info.frames <= 0) fail("the file holds no samples");
+  impl_->announced = info.frames < SF_COUNT_MAX ? info.frames : 0;
+  {
+    // libsndfile shortens a data chunk whose size runs past the end of the file and says so only in its log
+    // ("data : 2304000 (should be 1151940)"): a file cut short, which must not end as a clean end of input.
+    char log[8192] = {};
+    sf_command(impl_->file, SFC_GET_LOG_INFO, log, sizeof log);
+    std::string text(log);
+    for (std::size_t at = 0; at < text.size();) {
+      const std::size_t eol = std::min(text.find('\n', at), text.size());
+      const std::string l = text.substr(at, eol - at);
+      // A size of 0 or 0xFFFFFFFF is a stream's "length unknown" (a WAV written to a pipe), not a claim.
+      const std::size_t colon = l.find(':');
+      const long long said = colon == std::string::npos ? 0 : std::strtoll(l.c_str() + colon + 1, nullptr, 0);
+      if ((l.rfind("data", 0) == 0 || l.rfind("SSND", 0) == 0) && l.find("should be") != std::string::npos &&
+          said > 0 && said < 0xFFFFFFF0LL)
+        impl_->header_claim = l;
+      at = eol + 1;
+    }
+  }
   double ratio = 1.0;
   if (std::abs(info.samplerate - s.sample_rate_hz) > 1e-6) {
     if (!resample)
@@ -87,7 +238,14 @@ frame_source::status file_source::next(audio_frame& out) {
     sf_count_t got = 0;
     if (!m.file_done) {
       got = sf_readf_float(m.file, m.raw.data(), chunk);
-      if (got < chunk) m.file_done = true;
+      m.file_frames += got;
+      if (got < chunk) {
+        m.file_done = true;
+        if (m.pump && m.pump->stopped())
+          m.stopped = true;  // the stop ended the pipe: interrupted
+        else
+          m.check_complete();
+      }
     }
     const auto got_values = static_cast<std::size_t>(got) * ch;
     sanitize_samples(m.raw.data(), got_values, counters_);
@@ -133,7 +291,12 @@ frame_source::status file_source::next(audio_frame& out) {
 
 void file_source::stop() noexcept { impl_->stopped = true; }
 
-const char* file_source::end_reason() const noexcept { return impl_->stopped ? nullptr : "end_of_input"; }
+const char* file_source::end_reason() const noexcept {
+  if (impl_->stopped) return nullptr;
+  return impl_->decode_error.empty() ? "end_of_input" : "input_error";
+}
+
+std::string file_source::end_message() const { return impl_->decode_error; }
 
 double file_source::audio_seconds() const noexcept { return static_cast<double>(counters_.samples_read) / rate_; }
 

@@ -1,24 +1,27 @@
 // SPDX-License-Identifier: MIT
 #include "earshot/core/error.hpp"
 
+#include "earshot/core/diagnostics.hpp"
+
 namespace earshot {
 
 std::string diagnostic::to_string() const {
   // Built with append(): GCC 12 warns falsely (-Wrestrict) on chains of operator+ with to_string.
-  std::string s = file.empty() ? std::string("<input>") : file;
+  // Every part is escaped and cut (core/diagnostics.hpp printable): a file's bytes never reach the terminal raw.
+  std::string s = file.empty() ? std::string("<input>") : printable(file, 300);
   if (line > 0) {
     s.append(":").append(std::to_string(line));
     if (column > 0) s.append(":").append(std::to_string(column));
   }
   s.append(": ");
   if (!key_path.empty()) {
-    s.append(key_path);
-    if (!value.empty()) s.append(" = ").append(value);
+    s.append(printable(key_path));
+    if (!value.empty()) s.append(" = ").append(printable(value));
     s.append(": ");
   } else if (!value.empty()) {
-    s.append("'").append(value).append("': ");
+    s.append("'").append(printable(value)).append("': ");
   }
-  s.append(message);
+  s.append(printable(message, 1000));
   return s;
 }
 

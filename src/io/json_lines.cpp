@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 #include "earshot/io/json_lines.hpp"
 
-#include <sys/stat.h>
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -15,23 +15,18 @@ namespace earshot {
 
 line_writer::line_writer(const std::string& path) : path_(path) {
   if (path == "-") {
-    file_ = stdout;
+    std::fflush(stdout);  // whatever stdio holds goes first; from here on the lines go straight to the descriptor
+    fd_ = STDOUT_FILENO;
     owned_ = false;
   } else {
-    file_ = std::fopen(path.c_str(), "w");
-    if (!file_) throw runtime_failure("cannot create the output file " + path + ": " + std::strerror(errno));
+    fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd_ < 0) throw runtime_failure("cannot create the output file " + path + ": " + std::strerror(errno));
     owned_ = true;
   }
-  struct stat st {};
-  const int fd = fileno(file_);
-  flush_each_ = isatty(fd) || (fstat(fd, &st) == 0 && (S_ISFIFO(st.st_mode) || S_ISSOCK(st.st_mode)));
 }
 
 line_writer::~line_writer() {
-  if (owned_)
-    std::fclose(file_);
-  else
-    std::fflush(file_);
+  if (owned_) ::close(fd_);
 }
 
 std::string json_line_text(const nlohmann::json& line) {
@@ -41,16 +36,21 @@ std::string json_line_text(const nlohmann::json& line) {
 void line_writer::write(const nlohmann::json& line) { write_line(json_line_text(line)); }
 
 void line_writer::write_line(const std::string& text) {
-  if (std::fwrite(text.data(), 1, text.size(), file_) != text.size() || std::fputc('\n', file_) == EOF)
-    throw runtime_failure("cannot write to " + (path_ == "-" ? std::string("standard output") : path_) + ": " +
-                          std::strerror(errno));
-  if (flush_each_) flush();
-}
-
-void line_writer::flush() {
-  if (std::fflush(file_) != 0)
-    throw runtime_failure("cannot write to " + (path_ == "-" ? std::string("standard output") : path_) + ": " +
-                          std::strerror(errno));
+  // The line and its newline in one buffer, given to the kernel by one write(): a kill -9 (or a reader of the
+  // file) sees whole lines only. A short write (a signal, a full pipe) is continued, never left half done.
+  buffer_.assign(text);
+  buffer_.push_back('\n');
+  const char* p = buffer_.data();
+  std::size_t left = buffer_.size();
+  while (left > 0) {
+    const ssize_t n = ::write(fd_, p, left);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0)
+      throw runtime_failure("cannot write to " + (path_ == "-" ? std::string("standard output") : path_) + ": " +
+                            std::strerror(n < 0 ? errno : EIO));
+    p += n;
+    left -= static_cast<std::size_t>(n);
+  }
 }
 
 nlohmann::json point_json(const located_point& p) {

@@ -36,7 +36,8 @@ using shared_text = std::shared_ptr<const std::string>;
 
 constexpr std::size_t max_request_bytes = 8192;
 constexpr std::size_t max_clients = 256;
-constexpr int max_reads_per_round = 16;  // 64 KB: a client that floods the server cannot starve the others
+constexpr std::size_t max_request_line_bytes = 2048;  // longer (CR LF not counted): 414, whole or in pieces
+constexpr int max_reads_per_round = 16;               // 64 KB: a client that floods the server cannot starve the others
 
 enum class client_kind { request, oneshot, ndjson, sse };
 
@@ -69,16 +70,26 @@ std::string chunk(const std::string& payload) {
 
 const char* reason_of(int status) {
   switch (status) {
-    case 200: return "OK";
-    case 400: return "Bad Request";
-    case 404: return "Not Found";
-    case 405: return "Method Not Allowed";
-    case 408: return "Request Timeout";
-    case 414: return "URI Too Long";
-    case 431: return "Request Header Fields Too Large";
-    case 503: return "Service Unavailable";
-    case 505: return "HTTP Version Not Supported";
-    default: return "Error";
+    case 200:
+      return "OK";
+    case 400:
+      return "Bad Request";
+    case 404:
+      return "Not Found";
+    case 405:
+      return "Method Not Allowed";
+    case 408:
+      return "Request Timeout";
+    case 414:
+      return "URI Too Long";
+    case 431:
+      return "Request Header Fields Too Large";
+    case 503:
+      return "Service Unavailable";
+    case 505:
+      return "HTTP Version Not Supported";
+    default:
+      return "Error";
   }
 }
 
@@ -215,7 +226,7 @@ struct net_server::impl {
   std::atomic<int> event_clients{0}, stream_clients{0};
   clock_type::time_point close_deadline;
   mutable std::mutex mutex;
-  std::vector<std::unique_ptr<client>> clients;  // modified only by the server thread, under mutex
+  std::vector<std::unique_ptr<client>> clients;      // modified only by the server thread, under mutex
   nlohmann::json retired = nlohmann::json::array();  // stats of closed streaming clients, under mutex
   std::uint64_t retired_dropped = 0, next_id = 1, served = 0;
   bool closed = false;
@@ -245,11 +256,11 @@ struct net_server::impl {
       return oneshot(c, error_response(400, "", "expected a path beginning with /"));
     // WebSocket is not offered: the page's compact stream is Server-Sent Events (GET /events; docs/viewer.md).
     if (header_value(c.in.substr(0, head_end(c.in)), "upgrade").find("websocket") != std::string::npos)
-      return oneshot(c, error_response(400, "", "WebSocket is not supported; the streams are GET /frames (ndjson) "
-                                                "and GET /events (Server-Sent Events)"));
+      return oneshot(c, error_response(400, "",
+                                       "WebSocket is not supported; the streams are GET /frames (ndjson) "
+                                       "and GET /events (Server-Sent Events)"));
     const bool known = target == "/" || target == "/health" || target == "/config" || target == "/frames" ||
-                       target == "/events" || target.rfind("/vendor/three/", 0) == 0 ||
-                       safe_relative(target.substr(1));
+                       target == "/events" || target.rfind("/vendor/three/", 0) == 0 || safe_relative(target.substr(1));
     if (method != "GET") return oneshot(c, error_response(known ? 405 : 404, "Allow: GET\r\n"));
     if (target == "/health") return oneshot(c, response(200, "application/json", "{\"status\":\"ok\"}\n"));
     if (target == "/config") return oneshot(c, response(200, "application/json", config_text));
@@ -271,7 +282,8 @@ struct net_server::impl {
       return;
     }
     std::string file;
-    if (target == "/") file = opt.viewer_dir + "/index.html";
+    if (target == "/")
+      file = opt.viewer_dir + "/index.html";
     else if (target.rfind("/vendor/three/", 0) == 0) {
       const std::string rel = target.substr(std::strlen("/vendor/three/"));
       if (!safe_relative(rel)) return oneshot(c, error_response(404));
@@ -311,15 +323,17 @@ struct net_server::impl {
       c.in.append(buf, static_cast<std::size_t>(n));
       // The request line is checked as soon as it is complete, so garbage gets its 400 at once.
       const std::size_t eol = c.in.find('\n');
-      if (eol != std::string::npos && !valid_request_line(request_line(c.in))) {
-        route(c);  // answers 400
-      } else if (eol == std::string::npos && c.in.size() > 2048) {
+      const std::size_t line_bytes =
+          eol == std::string::npos ? c.in.size() : (eol > 0 && c.in[eol - 1] == '\r' ? eol - 1 : eol);
+      if (line_bytes > max_request_line_bytes) {
         // A long target after a method is a URI too long; anything else is not a request line at all.
         const std::size_t sp = c.in.find(' ');
         bool method = sp != std::string::npos && sp > 0 && sp <= 16;
         for (std::size_t i = 0; method && i < sp; ++i) method = token_char(c.in[i]);
         oneshot(c, method ? error_response(414, "", "request line longer than 2048 bytes")
                           : error_response(400, "", "expected a request line \"METHOD /path HTTP/1.1\""));
+      } else if (eol != std::string::npos && !valid_request_line(request_line(c.in))) {
+        route(c);  // answers 400
       } else if (head_end(c.in) != std::string::npos) {
         route(c);
       } else if (c.in.size() > max_request_bytes) {
@@ -390,10 +404,26 @@ struct net_server::impl {
     clients.erase(clients.begin() + static_cast<std::ptrdiff_t>(i));
   }
 
+  void evict_oldest_idle() {
+    std::size_t oldest = clients.size();
+    for (std::size_t i = 0; i < clients.size(); ++i)
+      if (clients[i]->kind == client_kind::request &&
+          (oldest == clients.size() || clients[i]->since < clients[oldest]->since))
+        oldest = i;
+    if (oldest == clients.size()) return;
+    const std::string r = error_response(408, "", "the server needed this idle connection");
+    [[maybe_unused]] ssize_t n = ::send(clients[oldest]->fd, r.data(), r.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+    drop(oldest);
+  }
+
   void accept_all() {
     for (;;) {
       const int fd = ::accept4(listen_fd, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
       if (fd < 0) return;
+      // Full: the connection that has waited longest without sending a whole request head gives way (an idle
+      // client cannot hold the server: /health and the viewer stay answerable under a flood of idle connections).
+      // Only when every connection is a stream or a reply in flight is the new one refused with 503.
+      if (clients.size() >= max_clients && !closing.load()) evict_oldest_idle();
       if (clients.size() >= max_clients || closing.load()) {
         const std::string r = error_response(503);
         [[maybe_unused]] ssize_t n = ::send(fd, r.data(), r.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
@@ -517,9 +547,7 @@ void net_server::publish(const std::string& line, const std::string& event) {
   {
     std::lock_guard<std::mutex> lock(m.mutex);
     for (auto& c : m.clients) {
-      const shared_text* item = c->kind == client_kind::ndjson ? &ndjson
-                                : c->kind == client_kind::sse   ? &sse
-                                                                : nullptr;
+      const shared_text* item = c->kind == client_kind::ndjson ? &ndjson : c->kind == client_kind::sse ? &sse : nullptr;
       if (!item || !*item) continue;
       if (c->queue.size() >= m.opt.queue_frames) {
         c->queue.pop_front();
@@ -558,8 +586,7 @@ std::uint64_t net_server::dropped_frames() const { return stats()["net_dropped_f
 
 nlohmann::json viewer_config_json(const settings& s, const sphere_grid& grid, const sector_mapper& sectors) {
   nlohmann::json points = nlohmann::json::array();
-  for (const vec3& p : grid.points())
-    points.push_back({round_to(p.x, 1e-4), round_to(p.y, 1e-4), round_to(p.z, 1e-4)});
+  for (const vec3& p : grid.points()) points.push_back({round_to(p.x, 1e-4), round_to(p.y, 1e-4), round_to(p.z, 1e-4)});
   nlohmann::json mics = nlohmann::json::array();
   for (const vec3& p : s.mics_array_frame())
     mics.push_back({round_to(p.x, 1e-4), round_to(p.y, 1e-4), round_to(p.z, 1e-4)});
@@ -582,8 +609,9 @@ nlohmann::json viewer_config_json(const settings& s, const sphere_grid& grid, co
             {"num_fields", sectors.num_fields()},
             {"heights_m", sectors.heights()},
             {"field_radii_m", grid.radii()},
-            {"layout", "values[(layer * num_sectors + sector) * num_fields + field]; sector 0 centred on azimuth 0, "
-                       "counter-clockwise"}}}};
+            {"layout",
+             "values[(layer * num_sectors + sector) * num_fields + field]; sector 0 centred on azimuth 0, "
+             "counter-clockwise"}}}};
 }
 
 std::string viewer_event_json(const nlohmann::json& frame_line, const pipeline& p) {
@@ -595,13 +623,15 @@ std::string viewer_event_json(const nlohmann::json& frame_line, const pipeline& 
   std::vector<std::uint8_t> q(e.size(), 0);
   if (vmax > 0.0f) {
     const float k = 255.0f / vmax;
-    for (std::size_t i = 0; i < e.size(); ++i) q[i] = static_cast<std::uint8_t>(std::clamp(std::lround(e[i] * k), 0L, 255L));
+    for (std::size_t i = 0; i < e.size(); ++i)
+      q[i] = static_cast<std::uint8_t>(std::clamp(std::lround(e[i] * k), 0L, 255L));
   }
   j["energy_max"] = vmax;
   j["energies_q8"] = base64(q);
   const std::vector<float>& sv = p.sectors().values();
   std::vector<std::uint8_t> sq(sv.size());
-  for (std::size_t i = 0; i < sv.size(); ++i) sq[i] = static_cast<std::uint8_t>(std::clamp(std::lround(sv[i] * 255.0f), 0L, 255L));
+  for (std::size_t i = 0; i < sv.size(); ++i)
+    sq[i] = static_cast<std::uint8_t>(std::clamp(std::lround(sv[i] * 255.0f), 0L, 255L));
   j["sectors_q8"] = base64(sq);
   return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }

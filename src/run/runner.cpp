@@ -115,6 +115,8 @@ run_summary runner::run(frame_source& source, const run_options& opt) {
                         {"hop_s", round_to(hop_s, 1e-6)},
                         {"frame_s", round_to(settings_.frame_samples / settings_.sample_rate_hz, 1e-6)},
                         {"average_n", settings_.average_frames}};
+  sum.end_message = source.end_message();
+  if (!sum.end_message.empty()) end["message"] = sum.end_message;
   for (frame_sink* k : sinks_) k->add_end(end);
   emit(end);
   sum.audio_s = source.audio_seconds();

@@ -14,24 +14,9 @@ using namespace earshot;
 
 namespace {
 
-std::vector<nlohmann::json> read_lines(const std::string& path) {
-  std::ifstream in(path);
-  std::vector<nlohmann::json> lines;
-  std::string line;
-  while (std::getline(in, line)) lines.push_back(nlohmann::json::parse(line));
-  return lines;
-}
-
 // A file of white noise from one direction, rendered by the simulator library.
 void write_scene_audio(const std::string& path, double seconds, double rate = 48000, int channels = 6) {
-  settings s = test::config("roman.conf");
-  sim::scene sc;
-  sc.duration_s = seconds;
-  sim::source_spec src;
-  src.positions.push_back({0, from_spherical_deg(30, 10, 2)});
-  sc.sources.push_back(src);
-  const auto r = sim::render(sc, s);
-  std::vector<float> data = r.interleaved;
+  std::vector<float> data = test::one_source_noise(seconds);
   if (channels != 6) {
     std::vector<float> d;
     for (std::size_t i = 0; i < data.size(); i += 6)
@@ -48,9 +33,10 @@ const std::string roman = test::source_path("configs/roman.conf");
 TEST(cli, frame_lines_follow_the_contract_then_stats_and_end) {
   const auto dir = test::temp_dir("contract");
   write_scene_audio(dir + "/in.wav", 2.0);
-  ASSERT_EQ(test::run_command(test::earshot_cmd() + " run --config " + roman + " --input " + dir +
-                              "/in.wav --output " + dir + "/out.jsonl --sector-maps"), 0);
-  const auto lines = read_lines(dir + "/out.jsonl");
+  ASSERT_EQ(test::run_command(test::earshot_cmd() + " run --config " + roman + " --input " + dir + "/in.wav --output " +
+                              dir + "/out.jsonl --sector-maps"),
+            0);
+  const auto lines = test::read_lines(dir + "/out.jsonl");
   ASSERT_GE(lines.size(), 3u);
   // 96000 samples, 4096 per frame, hop 2400: ceil((96000 - 4096) / 2400) + 1 = 40 frames.
   const std::size_t frames = lines.size() - 2;
@@ -67,7 +53,8 @@ TEST(cli, frame_lines_follow_the_contract_then_stats_and_end) {
     if (i < 19) {
       EXPECT_TRUE(j["estimate"].is_null()) << i;
     } else {
-      for (const char* k : {"x", "y", "z", "azimuth", "elevation", "distance"}) EXPECT_TRUE(j["estimate"][k].is_number());
+      for (const char* k : {"x", "y", "z", "azimuth", "elevation", "distance"})
+        EXPECT_TRUE(j["estimate"][k].is_number());
       EXPECT_NEAR(j["estimate"]["azimuth"].get<double>(), 30.0, 3.0);
     }
     // Sector maps: 3 layers x 36 sectors x 5 fields, values in [0, 1].
@@ -99,7 +86,9 @@ TEST(cli, output_to_stdout_and_paper_only_config) {
   write_scene_audio(dir + "/in.wav", 1.0);
   std::string out;
   ASSERT_EQ(test::run_command(test::earshot_cmd() + " run --config " + test::source_path("configs/paper_only.conf") +
-                              " --input " + dir + "/in.wav --output -", &out), 0);
+                                  " --input " + dir + "/in.wav --output -",
+                              &out),
+            0);
   std::istringstream in(out);
   std::string line, last;
   int frames = 0;
@@ -116,7 +105,9 @@ TEST(cli, print_config_round_trips) {
   const auto dir = test::temp_dir("printcfg");
   std::string out;
   ASSERT_EQ(test::run_command(test::earshot_cmd() + " run --config " + test::source_path("configs/paper_only.conf") +
-                              " --print-config", &out), 0);
+                                  " --print-config",
+                              &out),
+            0);
   test::write_file(dir + "/effective.conf", out);
   const settings a = load_settings(test::source_path("configs/paper_only.conf"));
   const settings b = load_settings(dir + "/effective.conf");
@@ -142,7 +133,7 @@ TEST(cli, a_pose_adds_world_positions_and_no_pose_adds_none) {
   ASSERT_EQ(test::run_command(test::earshot_cmd() + " run --config " + dir + "/posed.conf --input " + dir +
                               "/in.wav --output " + dir + "/posed.jsonl"),
             0);
-  const auto lines = read_lines(dir + "/posed.jsonl");
+  const auto lines = test::read_lines(dir + "/posed.jsonl");
   const auto expect_world = [&](const nlohmann::json& o, const std::string& what) {
     ASSERT_TRUE(o.contains("world")) << what;
     const vec3 p{o["x"].get<double>(), o["y"].get<double>(), o["z"].get<double>()};
@@ -214,7 +205,9 @@ TEST(cli, unwritable_output_is_a_runtime_failure) {
   write_scene_audio(dir + "/in.wav", 1.0);
   std::string out;
   EXPECT_EQ(test::run_command(test::earshot_cmd() + " run --config " + roman + " --input " + dir +
-                              "/in.wav --output /nonexistent-dir/o.jsonl 2>&1", &out), 1);
+                                  "/in.wav --output /nonexistent-dir/o.jsonl 2>&1",
+                              &out),
+            1);
   EXPECT_NE(out.find("/nonexistent-dir/o.jsonl"), std::string::npos) << out;
 }
 
@@ -224,8 +217,9 @@ TEST(cli, resample_converts_another_rate) {
   // changes; what must hold is that the run works, frames cover the converted length and nothing is NaN.
   write_scene_audio(dir + "/rate.wav", 2.0, 44100);
   ASSERT_EQ(test::run_command(test::earshot_cmd() + " run --resample --config " + roman + " --input " + dir +
-                              "/rate.wav --output " + dir + "/o.jsonl"), 0);
-  const auto lines = read_lines(dir + "/o.jsonl");
+                              "/rate.wav --output " + dir + "/o.jsonl"),
+            0);
+  const auto lines = test::read_lines(dir + "/o.jsonl");
   const auto& stats = lines[lines.size() - 2];
   EXPECT_NEAR(stats["samples"].get<double>(), 96000.0 * 48000.0 / 44100.0, 50.0);
 }
@@ -243,8 +237,9 @@ TEST(cli, nan_samples_are_zeroed_counted_and_never_reach_the_output) {
   r.interleaved[20000] = std::numeric_limits<float>::infinity();
   sim::write_audio(dir + "/nan.wav", r.interleaved, 6, 48000);
   std::string out;
-  ASSERT_EQ(test::run_command(test::earshot_cmd() + " run --config " + roman + " --input " + dir + "/nan.wav --output -",
-                              &out), 0);
+  ASSERT_EQ(test::run_command(
+                test::earshot_cmd() + " run --config " + roman + " --input " + dir + "/nan.wav --output -", &out),
+            0);
   EXPECT_EQ(out.find("NaN"), std::string::npos);
   std::istringstream in(out);
   std::string line;
@@ -262,13 +257,16 @@ TEST(cli, nan_samples_are_zeroed_counted_and_never_reach_the_output) {
 
 TEST(cli, eval_prints_a_table_for_a_person) {
   const auto dir = test::temp_dir("evaltable");
-  const std::string scene = "scene{ duration: 3 seed: 1 snr_db: 30 source_1{ signal: white position_1{ azimuth: 45 "
-                            "elevation: 0 distance: 2 } } }\n";
+  const std::string scene =
+      "scene{ duration: 3 seed: 1 snr_db: 30 source_1{ signal: white position_1{ azimuth: 45 "
+      "elevation: 0 distance: 2 } } }\n";
   test::write_file(dir + "/s.scene", scene);
   const std::string e = test::earshot_cmd();
   ASSERT_EQ(test::run_command(e + " simulate --config " + roman + " --scene " + dir + "/s.scene --output " + dir +
-                              "/a.flac --truth " + dir + "/t.json"), 0);
-  ASSERT_EQ(test::run_command(e + " run --config " + roman + " --input " + dir + "/a.flac --output " + dir + "/o.jsonl"), 0);
+                              "/a.flac --truth " + dir + "/t.json"),
+            0);
+  ASSERT_EQ(
+      test::run_command(e + " run --config " + roman + " --input " + dir + "/a.flac --output " + dir + "/o.jsonl"), 0);
   std::string out;
   ASSERT_EQ(test::run_command(e + " eval --truth " + dir + "/t.json --estimates " + dir + "/o.jsonl", &out), 0);
   EXPECT_NE(out.find("median"), std::string::npos) << out;

@@ -5,10 +5,9 @@
 // a stalled half-sent request, clients that vanish, half-close, a request body nobody reads, and many clients
 // at once. After all of it the process must still be running, answer /health, and end cleanly.
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <netinet/tcp.h>
 #include <poll.h>
-
-#include <gtest/gtest.h>
 
 #include <atomic>
 #include <filesystem>
@@ -36,7 +35,8 @@ std::string read_until_closed(int fd, std::chrono::milliseconds timeout, bool* c
   *closed = false;
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   for (;;) {
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
     if (left.count() <= 0) return out;
     pollfd p{fd, POLLIN, 0};
     if (::poll(&p, 1, static_cast<int>(left.count())) <= 0) continue;
@@ -133,6 +133,10 @@ TEST_F(http_robustness, garbage_and_bad_request_lines_get_400_at_once) {
 TEST_F(http_robustness, oversized_heads_get_431_or_414) {
   EXPECT_EQ(status_within(port(), "GET / HTTP/1.1\r\nX-Big: " + std::string(20000, 'a') + "\r\n\r\n", 2000ms), 431);
   EXPECT_EQ(status_within(port(), "GET /" + std::string(5000, 'a') + " HTTP/1.1\r\n\r\n", 2000ms), 414);
+  // A 2,049-character target in one packet with its headers (the whole head at once) is 414 too, not 404; a
+  // request line of 2,048 bytes is still served (404 for this path).
+  EXPECT_EQ(status_within(port(), "GET /" + std::string(2048, 'a') + " HTTP/1.1\r\nHost: x\r\n\r\n", 2000ms), 414);
+  EXPECT_EQ(status_within(port(), "GET /" + std::string(2048 - 14, 'a') + " HTTP/1.1\r\nHost: x\r\n\r\n", 2000ms), 404);
   std::string many = "GET / HTTP/1.1\r\n";
   for (int i = 0; i < 2000; ++i) many += "X-" + std::to_string(i) + ": y\r\n";
   EXPECT_EQ(status_within(port(), many + "\r\n", 2000ms), 431);
@@ -223,7 +227,8 @@ TEST_F(http_robustness, half_close_and_an_unread_body_still_get_their_reply) {
   }
   {  // a 1 MB body the server never reads: a whole 405 reply, not a reset
     const int fd = connect_to(port());
-    std::thread writer([fd] { send_all(fd, "POST /health HTTP/1.1\r\nContent-Length: 1000000\r\n\r\n" + std::string(1000000, 'b')); });
+    std::thread writer(
+        [fd] { send_all(fd, "POST /health HTTP/1.1\r\nContent-Length: 1000000\r\n\r\n" + std::string(1000000, 'b')); });
     bool closed = false;
     const std::string r = read_until_closed(fd, 5000ms, &closed);
     writer.join();
@@ -261,15 +266,17 @@ TEST_F(http_robustness, many_clients_at_once) {
   EXPECT_EQ(ok.load(), 100);
   EXPECT_EQ(streams_ok.load(), 30);
   min_served_ = 130;
-  // Beyond the limit (256 connections), newcomers get 503 at once rather than a hang; when the idle ones
-  // leave, service is back.
+  // Beyond the limit (256 connections), the connection idle longest gives way to a newcomer (with a 408), so
+  // /health stays answerable at once (tests/integration/test_hardening.cpp holds the flood of reconnections).
   std::vector<int> idle;
   for (int i = 0; i < 300; ++i) {
     const int fd = connect_to(port());
     if (fd >= 0) idle.push_back(fd);
   }
   std::this_thread::sleep_for(300ms);
-  EXPECT_EQ(status_within(port(), "GET /health HTTP/1.1\r\n\r\n", 2000ms), 503);
+  EXPECT_EQ(status_within(port(), "GET /health HTTP/1.1\r\n\r\n", 2000ms), 200);
+  bool closed = false;
+  EXPECT_EQ(status_of(read_until_closed(idle.front(), 2000ms, &closed)), 408);  // the first idle one gave way
   for (int fd : idle) ::close(fd);
   std::this_thread::sleep_for(300ms);
   EXPECT_EQ(status_within(port(), "GET /health HTTP/1.1\r\n\r\n", 2000ms), 200);

@@ -1132,6 +1132,37 @@ TEST(diagnostics, shortens_long_values_and_fills_in_the_file) {
   EXPECT_EQ(ps[0].value.substr(ps[0].value.size() - 3), "...");
 }
 
+TEST(diagnostics, printable_escapes_control_bytes_and_invalid_utf8_and_cuts_long_text) {
+  using earshot::printable;
+  // The terminal escape injection of issue 16: set the title, ring, clear the screen.
+  EXPECT_EQ(printable("\x1b]0;TITLE\x07\x1b[2J"), "\\e]0;TITLE\\x07\\e[2J");
+  EXPECT_EQ(printable("a\nb\tc\rd\x7f"), "a\\nb\\tc\\rd\\x7f");
+  EXPECT_EQ(printable(std::string("nul\0!", 5)), "nul\\x00!");
+  // Valid UTF-8 stays; invalid bytes, overlong forms, surrogates and cut sequences are escaped; C1 controls too.
+  EXPECT_EQ(printable("caf\xc3\xa9 \xe2\x80\x94 \xf0\x9f\x8e\xa4"), "caf\xc3\xa9 \xe2\x80\x94 \xf0\x9f\x8e\xa4");
+  EXPECT_EQ(printable("\xff\xfe"), "\\xff\\xfe");
+  EXPECT_EQ(printable("\xc0\xaf"), "\\xc0\\xaf");           // overlong '/'
+  EXPECT_EQ(printable("\xed\xa0\x80"), "\\xed\\xa0\\x80");  // a surrogate
+  EXPECT_EQ(printable("ab\xe2\x80"), "ab\\xe2\\x80");       // cut short
+  EXPECT_EQ(printable("\xc2\x9b"
+                      "31m"),
+            "\\u009b31m");  // C1 CSI
+  // Long text: cut at a character boundary, "..." included in the limit.
+  const std::string cut = printable(std::string(2000000, 'x'));
+  EXPECT_EQ(cut.size(), 200u);
+  EXPECT_EQ(cut.substr(197), "...");
+  // The cut never leaves half of the two-byte character that straddles the limit.
+  EXPECT_EQ(printable(std::string(196, 'a') + "\xc3\xa9" + std::string(10, 'b'), 200), std::string(196, 'a') + "...");
+  std::string e_acute;
+  for (int i = 0; i < 150; ++i) e_acute += "\xc3\xa9";
+  const std::string halves = printable(e_acute, 10);
+  EXPECT_EQ(halves, "\xc3\xa9\xc3\xa9\xc3\xa9...");  // never half a character
+  EXPECT_EQ(printable("short", 200), "short");
+  // A diagnostic escapes every part of its line.
+  const diagnostic d{"f\x1b.conf", 1, 2, "k\n", "v\x07", "bad \x1b[2J"};
+  EXPECT_EQ(d.to_string(), "f\\e.conf:1:2: k\\n = v\\x07: bad \\e[2J");
+}
+
 TEST(diagnostics, a_garbage_file_gives_a_capped_list) {
   // 100000 lines of stray characters: one syntax problem each, of which 50 are listed.
   std::string garbage;

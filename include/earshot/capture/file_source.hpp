@@ -4,9 +4,13 @@
 // flagged, never dropped. NaN/Inf samples are zeroed and counted, samples at full scale counted as clipped (before
 // any conversion). With resample, a file at another sample rate is converted (capture/resampler.hpp).
 // Checks at open: missing/unreadable, not audio, channel count, sample rate, empty, shorter than one frame;
-// each an input_error naming the file. Not real-time code (file I/O).
+// each an input_error naming the file. Data that ends early (decode error, cut short) ends the run with reason
+// "input_error" and a message, the frames before it kept; a directory is said to be one. A named pipe (FIFO) is read as
+// a stream: while it has no writer, or its writer stalls, the stop flag (SIGINT/SIGTERM) still ends the run (before the
+// audio header came: earshot::interrupted). Not real-time code (file I/O, a thread for a FIFO).
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -18,7 +22,8 @@ namespace earshot {
 
 class file_source final : public frame_source {
  public:
-  file_source(const std::string& path, const settings& s, bool resample);
+  /// `stop`: the run's stop flag, watched while a named pipe waits for its writer or for data.
+  file_source(const std::string& path, const settings& s, bool resample, const std::atomic<bool>* stop = nullptr);
   ~file_source() override;
   file_source(const file_source&) = delete;
   file_source& operator=(const file_source&) = delete;
@@ -27,7 +32,10 @@ class file_source final : public frame_source {
   status next(audio_frame& out) override;
   void stop() noexcept override;
   bool live() const noexcept override { return false; }
+  /// "end_of_input"; "input_error" when the data ended early (a decode error, a file cut short, fewer frames
+  /// than the header announces), with end_message() saying what; nullptr after stop().
   const char* end_reason() const noexcept override;
+  std::string end_message() const override;
   double audio_seconds() const noexcept override;
   /// samples, dropped_samples (0), xruns (0), nan_samples_zeroed, clipped_samples, padded_frames.
   void add_stats(nlohmann::json& stats) const override;

@@ -9,6 +9,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "earshot/core/blocks.hpp"
 
@@ -46,6 +47,8 @@ class frame_source {
   /// Why the input ended by itself ("end_of_input", "server_shutdown"), or nullptr when it ended because
   /// stop() was called.
   virtual const char* end_reason() const noexcept = 0;
+  /// What went wrong when the input ended on an error (end reason "input_error"); empty otherwise.
+  virtual std::string end_message() const { return {}; }
   /// Audio seconds taken in so far (captured, for a live source; read, for a file).
   virtual double audio_seconds() const noexcept = 0;
   /// Adds the source's counters to a stats line (docs/output.md, docs/jack.md).

@@ -2,21 +2,30 @@
 // One collector for the problems found in one input file (configs, scenes, their syntax): every reader adds its
 // diagnostics here and throws them together as one input_error. At most `limit` problems are kept, the first ones
 // by place in the file, then one line "... and N more problems", so a garbage file gives a readable error, not
-// millions of lines; values longer than 60 characters are shortened. Not real-time code.
+// millions of lines; values longer than 60 characters are shortened, and every value and message is escaped
+// (printable: no control byte or invalid UTF-8 reaches a terminal). Not real-time code.
 #pragma once
 
 #include <cstddef>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "earshot/core/error.hpp"
 
 namespace earshot {
 
+/// `text` made safe to print as part of one terminal line: control bytes (C0, DEL, and C1 code points) become
+/// \n, \t, \r, \e or \xHH (\u00HH for C1), bytes that are not valid UTF-8 become \xHH; valid UTF-8 stays as it is.
+/// Longer than max_chars bytes (after escaping): cut at a character boundary, "..." appended, max_chars in all. Every
+/// value echoed in an error message goes through it (diagnostic::to_string, the CLI's failure messages).
+std::string printable(std::string_view text, std::size_t max_chars = 200);
+
 class diagnostics {
  public:
   static constexpr std::size_t default_limit = 50;
   static constexpr std::size_t max_value_chars = 60;
+  static constexpr std::size_t max_message_chars = 1000;
 
   explicit diagnostics(std::string file, std::size_t limit = default_limit);
 

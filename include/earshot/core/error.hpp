@@ -40,4 +40,11 @@ class runtime_failure : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// A stop request (SIGINT/SIGTERM) arrived before the run could start (e.g. a named pipe with no writer yet):
+/// nothing was written; the CLI exits 0 as for any handled signal.
+class interrupted : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 }  // namespace earshot

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
-// JSON Lines output (docs/contracts.md "Output"): one object per line, written with nlohmann::json, each line whole,
-// flushed per line when the destination is a pipe, socket or terminal. Frame, stats and end objects are built
+// JSON Lines output (docs/contracts.md "Output"): one object per line, written with nlohmann::json, each line
+// given to the kernel whole by one write() (no stdio buffer): after a crash or kill -9 the file holds whole lines
+// only, every line written before it (docs/output.md "Crash safety"). Frame, stats and end objects are built
 // here so every writer (file runs, JACK, the network stream) emits the same lines. Not real-time code.
 #pragma once
 
@@ -24,15 +25,15 @@ class line_writer {
   line_writer& operator=(const line_writer&) = delete;
   /// Writes one line; throws runtime_failure when the destination fails (disk full, closed pipe).
   void write(const nlohmann::json& line);
-  /// Writes one line already serialised (json_line_text), adding the newline.
+  /// Writes one line already serialised (json_line_text), adding the newline, with one write().
   void write_line(const std::string& text);
-  void flush();
   const std::string& path() const noexcept { return path_; }
 
  private:
   std::string path_;
-  std::FILE* file_;
-  bool owned_, flush_each_;
+  std::string buffer_;  // the line and its newline
+  int fd_ = -1;
+  bool owned_ = false;
 };
 
 /// The text of one output line (no newline): compact, invalid UTF-8 replaced.

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 // The JSON Lines output of a run (io/json_lines.hpp; docs/output.md): every frame, stats and end line, whole.
-// Offline runs write through the stream's buffer (flushed per line on a pipe, socket or terminal); live runs
-// flush every line, so that a follower of the file sees each frame as it is made. The file is opened only when
+// Each line goes to the kernel whole, as it is made (io/json_lines.hpp): a follower of the file sees each frame
+// at once, and a kill -9 loses at most the hop being processed, never half a line. The file is opened only when
 // the run starts, so that an input or device rejected before then leaves an existing file as it was.
 #pragma once
 
@@ -24,7 +24,6 @@ class json_lines_sink final : public frame_sink {
  private:
   std::string path_;
   std::unique_ptr<line_writer> out_;
-  bool live_ = false;
 };
 
 }  // namespace earshot

@@ -33,8 +33,9 @@ struct run_summary {
   std::int64_t frames = 0;
   double audio_s = 0, cpu_s = 0, wall_s = 0;
   bool interrupted = false;
-  std::string end_reason;  ///< the end line's: "end_of_input", "interrupted", "server_shutdown"
-  nlohmann::json stats;    ///< the last stats line
+  std::string end_reason;   ///< the end line's: "end_of_input", "interrupted", "server_shutdown", "input_error"
+  std::string end_message;  ///< the end line's message (reason "input_error"), else empty
+  nlohmann::json stats;     ///< the last stats line
 };
 
 class runner {
