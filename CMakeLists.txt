@@ -12,6 +12,7 @@ endif()
 
 option(EARSHOT_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(EARSHOT_BENCH "Build the Google Benchmark programs" ON)
+option(EARSHOT_FUZZ "Build only the library and the libFuzzer targets of fuzz/ (clang; docs/fuzzing.md)" OFF)
 
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(FFTW3F REQUIRED IMPORTED_TARGET fftw3f)
@@ -27,6 +28,17 @@ find_package(Threads REQUIRED)
 # -Wno-restrict: GCC 12 reports false -Wrestrict errors inside libstdc++ string concatenation at -O2/-O3
 # (GCC bug 105329); every other warning stays an error.
 set(EARSHOT_WARNINGS -Wall -Wextra -Werror -Wno-restrict)
+if(EARSHOT_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "EARSHOT_FUZZ needs clang (libFuzzer): CXX=clang++-14 cmake -DEARSHOT_FUZZ=ON ...")
+  endif()
+  # Warnings stay errors in the g++ build (the one CI builds everything with); clang's own extra warnings (e.g.
+  # -Wunused-private-field) are shown here, not fatal.
+  set(EARSHOT_WARNINGS -Wall -Wextra)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 if(EARSHOT_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
@@ -41,6 +53,12 @@ target_include_directories(earshot_core PUBLIC include)
 target_compile_options(earshot_core PRIVATE ${EARSHOT_WARNINGS})
 target_link_libraries(earshot_core PUBLIC PkgConfig::FFTW3F PkgConfig::SNDFILE PkgConfig::SAMPLERATE
                       nlohmann_json::nlohmann_json Threads::Threads)
+
+# The fuzz build: the library and fuzz/ only (no program, tests or benchmarks).
+if(EARSHOT_FUZZ)
+  add_subdirectory(fuzz)
+  return()
+endif()
 
 # Only the JACK source includes <jack/jack.h>; the core builds without an audio server.
 file(GLOB EARSHOT_JACK_SOURCES CONFIGURE_DEPENDS src/capture/jack_*.cpp)

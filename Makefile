@@ -3,9 +3,11 @@
 # Both install what is missing (Debian packages, scripts/setup.sh), build, then run. Idempotent.
 BUILD      ?= build
 ASAN_BUILD ?= build-asan
+FUZZ_BUILD ?= build-fuzz
+FUZZ_SECONDS ?= 300
 JOBS       ?= 2
 
-.PHONY: all setup build demo test test-asan bench format clean
+.PHONY: all setup build demo test test-asan fuzz fuzz-smoke bench format clean
 
 all: build
 
@@ -23,6 +25,15 @@ demo: build
 
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j$(JOBS) --timeout 600
+	$(MAKE) fuzz-smoke
+
+# The libFuzzer targets of fuzz/ (clang-14, ASan + UBSan; docs/fuzzing.md) in their own build: `make test` runs
+# each for 60 s and fails on any finding; `make fuzz` runs each for FUZZ_SECONDS (300 s), keeping the corpus.
+fuzz-smoke: setup
+	JOBS=$(JOBS) scripts/fuzz.sh $(FUZZ_BUILD) 60
+
+fuzz: setup
+	JOBS=$(JOBS) scripts/fuzz.sh $(FUZZ_BUILD) $(FUZZ_SECONDS)
 
 # The tests under AddressSanitizer and UndefinedBehaviorSanitizer (CI runs this after `make test`): unit,
 # property, golden and rt. The integration label (real jackd, headless Chromium, wall-clock pacing) runs in
@@ -42,4 +53,4 @@ format:
 	clang-format -i $$(git ls-files '*.cpp' '*.hpp')
 
 clean:
-	rm -rf $(BUILD) $(ASAN_BUILD)
+	rm -rf $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD)

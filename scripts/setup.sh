@@ -8,7 +8,7 @@
 set -euo pipefail
 level=${1:-full}
 core=(build-essential cmake pkg-config libgtest-dev libgmock-dev libbenchmark-dev libfftw3-dev libsndfile1-dev
-      libsamplerate0-dev nlohmann-json3-dev libcli11-dev espeak-ng sox flac)
+      libsamplerate0-dev nlohmann-json3-dev libcli11-dev espeak-ng sox flac clang-14 libclang-rt-14-dev)
 full=(jackd2 libjack-jackd2-dev chromium libmosquitto-dev mosquitto mosquitto-clients
       libroscpp-dev libstd-msgs-dev libgeometry-msgs-dev libsensor-msgs-dev
       python3-rosmaster python3-rostopic python3-geometry-msgs python3-sensor-msgs)

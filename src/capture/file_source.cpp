@@ -109,6 +109,15 @@ class fifo_pump {
 
 struct file_source::impl {
   impl(int channels, int frame, int hop) : channels(channels), framer(channels, frame, hop) {}
+  // Also when the constructor of file_source throws after the open (wrong channel count, rate, length): the
+  // handle is closed here, not in ~file_source, which then never runs. The pump ends first, so its thread never
+  // writes into a pipe whose reader is gone.
+  ~impl() {
+    pump.reset();
+    if (file) sf_close(file);
+  }
+  impl(const impl&) = delete;
+  impl& operator=(const impl&) = delete;
   SNDFILE* file = nullptr;
   std::unique_ptr<fifo_pump> pump;  // a named pipe as input
   std::unique_ptr<resampler> converter;
@@ -215,9 +224,7 @@ file_source::file_source(const std::string& path, const settings& s, bool resamp
          std::to_string(s.frame_samples) + " samples, jack.capture_buffer_size)");
 }
 
-file_source::~file_source() {
-  if (impl_->file) sf_close(impl_->file);
-}
+file_source::~file_source() = default;
 
 frame_source::status file_source::next(audio_frame& out) {
   impl& m = *impl_;
