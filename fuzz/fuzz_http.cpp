@@ -9,9 +9,12 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <memory>
 #include <string>
 
@@ -30,17 +33,26 @@ earshot::net_server& server() {
   return *s;
 }
 
-}  // namespace
-
-extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+// One exchange on a fresh connection; false when neither a reply nor a close came within 8 s.
+bool exchange(const std::uint8_t* data, std::size_t size) {
   const int port = server().port();
   const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
   if (fd < 0) std::abort();
+  // Each connection from another loopback source address (127.1.0.1 ... 127.1.255.254, then again): the port
+  // pairs of earlier connections still in TIME_WAIT (tens of thousands at 1,000 inputs a second) never collide.
+  static std::uint32_t next_source = 0;
+  sockaddr_in from{};
+  from.sin_family = AF_INET;
+  from.sin_addr.s_addr = htonl(0x7F010001u + (next_source++ % 0xFFFEu));
+  if (::bind(fd, reinterpret_cast<sockaddr*>(&from), sizeof from) != 0) std::abort();
   sockaddr_in a{};
   a.sin_family = AF_INET;
   a.sin_port = htons(static_cast<std::uint16_t>(port));
   a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) std::abort();  // the server is gone
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {  // the server is gone, or no port pair
+    std::fprintf(stderr, "fuzz_http: connect: %s\n", std::strerror(errno));
+    std::abort();
+  }
   for (std::size_t off = 0; off < size;) {
     const ssize_t n = ::send(fd, data + off, size - off, MSG_NOSIGNAL);
     if (n <= 0) break;  // the server answered early and closed (400, 414, 431)
@@ -49,9 +61,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   ::shutdown(fd, SHUT_WR);
   std::string reply;
   char buf[4096];
+  bool answered = true;
   for (;;) {
     pollfd p{fd, POLLIN, 0};
-    if (::poll(&p, 1, 8000) <= 0) std::abort();  // neither a reply nor a close in 8 s: the server hangs
+    if (::poll(&p, 1, 8000) <= 0) {
+      answered = false;
+      break;
+    }
     const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
     if (n <= 0) break;
     reply.append(buf, static_cast<std::size_t>(n));
@@ -62,7 +78,20 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         (reply.find("application/x-ndjson") < head || reply.find("text/event-stream") < head))
       break;
   }
+  // Closed with a reset where it can be (fewer TIME_WAIT entries). Without this and the varied source address,
+  // after about 86,000 inputs (two minutes) the 4-tuples still in TIME_WAIT made connect() fail, and a SYN that
+  // met one waited for its retransmission (the lone 3 s and 8 s stalls seen before).
+  const linger reset{1, 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_LINGER, &reset, sizeof reset);
   ::close(fd);
   if (!reply.empty() && (reply.size() < 12 || reply.compare(0, 9, "HTTP/1.1 ") != 0)) std::abort();
+  return answered;
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  // Silence for 8 s is a hang only when the same input meets it twice (a lone stall is the machine's).
+  if (!exchange(data, size) && !exchange(data, size)) std::abort();
   return 0;
 }
