@@ -44,7 +44,14 @@ std::string render_scene() {
                           "/configs/roman.conf --scene " + tmp + "/two.scene --output " + tmp + "/two.wav --truth " +
                           tmp + "/truth.json 2> " + tmp + "/simulate.err";
   if (run_command(cmd) != 0) return "";
-  fs::rename(tmp, dir);
+  // The tests of this file run in parallel processes (ctest -j): the first rendering to land is kept, the
+  // others (the same seeded scene) are dropped.
+  std::error_code ec;
+  fs::rename(tmp, dir, ec);
+  if (ec) {
+    fs::remove_all(tmp, ec);
+    if (!fs::exists(dir + "/truth.json")) return "";
+  }
   return dir;
 }
 

@@ -1029,7 +1029,7 @@ TEST(schema, unknown_key_has_one_wording_with_the_nearest_name) {
             "t.conf:15:7: grid.colour = 3: unknown key 'colour' in grid; known here: recursion_depth");
   EXPECT_EQ(only(scene_problems(edit("duration: 2", "duration: 2 colour: 3", scene_text))),
             "t.scene:2:15: scene.colour = 3: unknown key 'colour' in scene; known here: duration, seed, snr_db, "
-            "room, diffuse, source_N");
+            "room, diffuse, source_N, array_N");
   // A misspelt numbered name is offered with its own number.
   EXPECT_EQ(only(scene_problems(edit("position_1{", "positon_1{", scene_text))),
             "t.scene:3:27: scene.source_1.positon_1: unknown block 'positon_1' in scene.source_1; did you mean "
