@@ -172,7 +172,10 @@ pid_t start_fuse(const broker& b, const std::string& out, const std::string& err
   return pid;
 }
 
-pid_t start_run(const std::string& dir, const std::string& name, const std::string& url, bool realtime) {
+// The run's output and log are DIR/TAGNAME.run.jsonl and .run.err: each test its own TAG, as the tests of this
+// file run in parallel processes on the one rendered scene.
+pid_t start_run(const std::string& dir, const std::string& name, const std::string& url, bool realtime,
+                const std::string& tag) {
   std::vector<std::string> args = {EARSHOT_BINARY,
                                    "run",
                                    "--config",
@@ -180,12 +183,12 @@ pid_t start_run(const std::string& dir, const std::string& name, const std::stri
                                    "--input",
                                    dir + "/two_" + name + ".wav",
                                    "--output",
-                                   dir + "/" + name + ".run.jsonl",
+                                   dir + "/" + tag + name + ".run.jsonl",
                                    "--no-progress",
                                    "--mqtt",
                                    url};
   if (realtime) args.push_back("--realtime");
-  return spawn(args, "/dev/null", dir + "/" + name + ".run.err");
+  return spawn(args, "/dev/null", dir + "/" + tag + name + ".run.err");
 }
 
 TEST(fuse, two_runs_through_a_broker_are_fused_in_world_coordinates) {
@@ -199,7 +202,7 @@ TEST(fuse, two_runs_through_a_broker_are_fused_in_world_coordinates) {
   fs::remove(out);
   const pid_t fuse = start_fuse(b, out, err);
   ASSERT_NE(read_text(out).find("\"stats\""), std::string::npos) << read_text(err);
-  const pid_t left = start_run(dir, "left", b.url(), false), right = start_run(dir, "right", b.url(), false);
+  const pid_t left = start_run(dir, "left", b.url(), false, ""), right = start_run(dir, "right", b.url(), false, "");
   EXPECT_EQ(reap(left), 0) << read_text(dir + "/left.run.err");
   EXPECT_EQ(reap(right), 0) << read_text(dir + "/right.run.err");
   EXPECT_EQ(reap(fuse), 0) << read_text(err);  // --until-end: both end lines came
@@ -253,7 +256,7 @@ TEST(fuse, an_array_cut_from_the_broker_for_5_s_is_bridged_and_taken_back) {
   const std::string out = dir + "/cut.jsonl", err = dir + "/cut.err";
   fs::remove(out);
   const pid_t fuse = start_fuse(b, out, err);
-  const pid_t left = start_run(dir, "left", b.url(), true), right = start_run(dir, "right", r.url(), true);
+  const pid_t left = start_run(dir, "left", b.url(), true, "cut_"), right = start_run(dir, "right", r.url(), true, "cut_");
   std::this_thread::sleep_for(4s);
   r.cut();
   const auto cut_at = std::chrono::steady_clock::now();
@@ -262,9 +265,9 @@ TEST(fuse, an_array_cut_from_the_broker_for_5_s_is_bridged_and_taken_back) {
   std::printf("right's connection cut for %.1f s\n",
               std::chrono::duration<double>(std::chrono::steady_clock::now() - cut_at).count());
   EXPECT_EQ(reap(left), 0);
-  EXPECT_EQ(reap(right), 0) << read_text(dir + "/right.run.err");
+  EXPECT_EQ(reap(right), 0) << read_text(dir + "/cut_right.run.err");
   EXPECT_EQ(reap(fuse), 0) << read_text(err);
-  EXPECT_NE(read_text(dir + "/right.run.err").find("connected to " + r.url() + " again"), std::string::npos);
+  EXPECT_NE(read_text(dir + "/cut_right.run.err").find("connected to " + r.url() + " again"), std::string::npos);
 
   // The fused lines: both arrays, then left alone (for about the cut and the reconnection back-off), then both.
   const auto lines = json_lines(out);
