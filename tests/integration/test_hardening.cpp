@@ -195,7 +195,10 @@ TEST(hardening, kill_9_at_random_points_leaves_whole_lines_and_every_frame_befor
   std::mt19937 rng(seed);
   SCOPED_TRACE("seed " + std::to_string(seed));
   int killed_mid_run = 0, cut_tails = 0;
-  for (int round = 0; round < 12; ++round) {
+  // Rounds until 10 kills have landed during a run (a kill drawn late in a fast run may come after its end),
+  // 30 at the most.
+  int round = 0;
+  for (; killed_mid_run < 10 && round < 30; ++round) {
     // Even rounds flat out with sector maps, killed anywhere in the run; odd rounds paced at the audio's speed
     // (20 frames/s) with small lines, killed 0.5-2.5 s after the first line: then the frames made by the kill
     // are known, and each must be in the file.
@@ -205,7 +208,8 @@ TEST(hardening, kill_9_at_random_points_leaves_whole_lines_and_every_frame_befor
     args.push_back(paced ? "--realtime" : "--sector-maps");
     args.insert(args.end(), {"--output", dir + "/killed.jsonl"});
     std::filesystem::remove(dir + "/killed.jsonl");
-    const double after_s = std::uniform_real_distribution<double>(paced ? 0.5 : 0.02, paced ? 2.5 : full_s)(rng);
+    const double after_s =
+        std::uniform_real_distribution<double>(paced ? 0.5 : 0.02, paced ? 2.5 : 0.8 * full_s)(rng);
     const pid_t pid = spawn(args, dir + "/log");
     auto t0 = std::chrono::steady_clock::now();
     if (paced) {  // the clock starts with the first line
@@ -250,6 +254,7 @@ TEST(hardening, kill_9_at_random_points_leaves_whole_lines_and_every_frame_befor
           << "round " << round << ": frames made before the kill are lost";
     }
   }
+  std::printf("%d of %d kills landed during a run; %d cut last lines\n", killed_mid_run, round, cut_tails);
   EXPECT_GE(killed_mid_run, 10) << "too few kills landed during a run to test anything";
   EXPECT_LE(cut_tails, 1) << "cut last lines should be rare (a microsecond window per line)";
 }
