@@ -48,7 +48,7 @@ bool two_step_average::add(const float* values, float scale, vec3 strongest, con
   window_ = std::min(window_ + 1, n_);
   // Once per window, recompute the running sum exactly so float/double round-off cannot drift.
   if (++since_exact_ >= n_) recompute_sum();
-  return window_ >= n_ || restarted_;
+  return window_ >= n_ || restarts_ > 0;  // a short window only after a restart, or before n frames
 }
 
 void two_step_average::recompute_sum() noexcept {
@@ -82,7 +82,6 @@ bool two_step_average::jumped(vec3 estimate) const noexcept {
 bool two_step_average::restart_if_jumped(vec3 estimate) noexcept {
   if (!jumped(estimate)) return false;
   window_ = jump_frames;
-  restarted_ = true;
   ++restarts_;
   recompute_sum();
   return true;

@@ -62,7 +62,6 @@ class two_step_average {
   std::array<vec3, jump_frames> strongest_{};  // the strongest point of each of the recent active frames, a ring
   int next_ = 0, window_ = 0, since_exact_ = 0;
   std::int64_t active_run_ = 0, restarts_ = 0;  // active_run_: active frames in a row up to now
-  bool restarted_ = false;
   // Into history_ and sum_; whether an estimate is due (n frames seen, or a restart).
   bool add(const float* values, float scale, vec3 strongest, const activity_result& act) noexcept;
   void recompute_sum() noexcept;  // sum_ over the newest window_ frames
