@@ -10,10 +10,12 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <stdexcept>
 #include <utility>
 
 #include "earshot/config/schema.hpp"
 #include "earshot/core/diagnostics.hpp"
+#include "earshot/core/fold.hpp"
 
 namespace earshot {
 
@@ -257,10 +259,24 @@ settings settings_from_tree(const node& root, const std::string& file_name) {
 
   // --- array{} ---
   {
-    const config::checked_block a = open("array", {"origin", "name"}, {}, {"pose"});
+    const config::checked_block a = open("array", {"origin", "name", "hemisphere"}, {}, {"pose"});
     int origin = 0;
     ck.choice(a, "origin", {"centroid", "config"}, origin);
     st.origin_is_centroid = origin == 0;
+    // hemisphere: which of the mirror-image positions a flat or straight array reports (core/fold.hpp).
+    const std::vector<std::string> halves = {"auto", "none", "upper", "lower", "front", "back", "left", "right"};
+    int half = 0;
+    if (ck.choice(a, "hemisphere", halves, half)) {
+      st.hemisphere = halves[static_cast<std::size_t>(half)];
+      if (const node* n = a.get("hemisphere"); n != nullptr && st.num_channels >= 2 &&
+                                               st.mic_positions_m.size() == static_cast<std::size_t>(st.num_channels)) {
+        try {
+          const ambiguity_fold fold(st.mics_array_frame(), st.hemisphere);
+        } catch (const std::invalid_argument& e) {
+          ck.value_error(*n, "array.hemisphere", e.what());
+        }
+      }
+    }
     if (const node* n = a.get("name")) {
       const bool word = !n->value.empty() && std::all_of(n->value.begin(), n->value.end(), [](char c) {
         return std::isalnum(static_cast<unsigned char>(c)) != 0 || c == '_' || c == '-';
@@ -580,6 +596,14 @@ std::string to_config_text(const settings& s) {
   o << "array{\n  origin: " << (s.origin_is_centroid ? "centroid" : "config")
     << "  # centroid | config: where the array frame's origin is\n  name: " << s.array_name
     << "  # names the MQTT topics earshot/<name>/...\n";
+  {
+    const ambiguity_fold fold(s.mics_array_frame(), s.hemisphere);
+    const char* shape = fold.shape() == array_shape::planar   ? "planar"
+                        : fold.shape() == array_shape::linear ? "linear"
+                                                              : "spatial";
+    o << "  hemisphere: " << s.hemisphere << "  # auto | none | upper | lower | front | back | left | right: the half "
+      << "a flat or straight array reports (this array is " << shape << "; in effect: " << fold.assumed() << ")\n";
+  }
   if (s.has_pose)
     o << "  pose{ posx: " << num(s.pose_position_m.x) << " posy: " << num(s.pose_position_m.y)
       << " posz: " << num(s.pose_position_m.z) << " yaw: " << num(s.pose_yaw_deg) << " pitch: " << num(s.pose_pitch_deg)

@@ -49,6 +49,7 @@ pipeline::pipeline(const settings& s)
       sectors_(s, grid_),
       potential_(s, grid_),
       tracker_(s),
+      fold_(s.mics_array_frame(), s.hemisphere),
       spectra_(s.num_channels, s.frame_samples / 2 + 1),
       map_(grid_.num_points()) {
   if (s.domain == beam_domain::time)
@@ -101,7 +102,7 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   activity_.process(pk.energy, map_.noise_sigma, out.activity);
   lap(stage::activity);
   vec3 est;
-  const vec3 strongest = grid_.points()[pk.index];
+  const vec3 strongest = fold_.apply(grid_.points()[pk.index]);  // compared with the (folded) estimate
   if (freq != nullptr)
     average_.process(freq->frame_rows(), freq->frame_scale(), freq->search(), strongest, out.activity, out.has_estimate, est);
   else
@@ -115,8 +116,17 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   if (settings_.tracker.enabled) {
     // After every use of this frame's correlations: the search for further sources suppresses them.
     potential_.process(*srp_, map_, rp, out.activity, out.potential);
+    if (fold_.folds())
+      for (int i = 0; i < out.potential.count; ++i)
+        out.potential.items[static_cast<std::size_t>(i)].position =
+            fold_.apply(out.potential.items[static_cast<std::size_t>(i)].position);
     lap(stage::potential);
     tracker_.process(out.potential, out.tracks);
+    if (fold_.folds())  // a track's particles may drift across the mirror plane
+      for (int i = 0; i < out.tracks.count; ++i) {
+        auto& t = out.tracks.items[static_cast<std::size_t>(i)];
+        t.position = located_point::at(fold_.apply(t.position.position));
+      }
     lap(stage::track);
   } else {
     out.potential.count = 0;
@@ -128,10 +138,10 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   out.active = out.activity.active;
   out.grid_max_index = pk.index;
   out.peak_index = rp.grid_index;
-  out.peak = located_point::at(grid_.points()[rp.grid_index]);
-  out.refined = located_point::at(rp.position);
+  out.peak = located_point::at(fold_.apply(grid_.points()[rp.grid_index]));
+  out.refined = located_point::at(fold_.apply(rp.position));
   out.refined_energy = rp.energy;
-  if (out.has_estimate) out.estimate = located_point::at(est);
+  if (out.has_estimate) out.estimate = located_point::at(fold_.apply(est));
   out.padded = in.padded;
   out.gap = in.gap;
 }

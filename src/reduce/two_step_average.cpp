@@ -9,6 +9,7 @@ namespace earshot {
 
 two_step_average::two_step_average(const settings& s, const sphere_grid& grid)
     : grid_(grid),
+      fold_(s.mics_array_frame(), s.hemisphere),
       n_(s.average_frames),
       l_(std::min<int>(s.average_points, static_cast<int>(grid.num_points()))),
       width_(grid.num_points()),
@@ -20,6 +21,7 @@ two_step_average::two_step_average(const settings& s, const sphere_grid& grid)
 
 two_step_average::two_step_average(const settings& s, const sphere_grid& grid, std::size_t row_values)
     : grid_(grid),
+      fold_(s.mics_array_frame(), s.hemisphere),
       n_(s.average_frames),
       l_(std::min<int>(s.average_points, static_cast<int>(grid.num_points()))),
       width_(row_values),
@@ -136,7 +138,9 @@ vec3 two_step_average::rows_estimate(lag_search& search) noexcept {
 }
 
 vec3 two_step_average::weighted_mean(std::size_t kept) const noexcept {
-  // Energy weights above the first point left out: eq. (4) dropped the constant K, and the weights should not
+  // Each point in the half a flat or straight array reports (core/fold.hpp): the best points of a line array
+  // lie on a circle about it, whose plain mean would be a point on the line. Energy weights above the first
+  // point left out: eq. (4) dropped the constant K, and the weights should not
   // depend on it (with K kept, the l weights would be nearly equal and the mean drift towards the centre).
   const double base = kept > static_cast<std::size_t>(l_) ? best_[static_cast<std::size_t>(l_)] : 0.0;
   kept = std::min(kept, static_cast<std::size_t>(l_));
@@ -144,12 +148,12 @@ vec3 two_step_average::weighted_mean(std::size_t kept) const noexcept {
   vec3 acc{};
   for (std::size_t i = 0; i < kept; ++i) {
     const double w = std::max(best_[i] - base, 0.0);  // a common 1 / window cancels
-    acc = acc + w * grid_.points()[order_[i]];
+    acc = acc + w * fold_.apply(grid_.points()[order_[i]]);
     total += w;
   }
   if (total > 0) return (1.0 / total) * acc;
   acc = {};
-  for (std::size_t i = 0; i < kept; ++i) acc = acc + grid_.points()[order_[i]];
+  for (std::size_t i = 0; i < kept; ++i) acc = acc + fold_.apply(grid_.points()[order_[i]]);
   return (1.0 / static_cast<double>(kept)) * acc;
 }
 

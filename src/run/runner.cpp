@@ -31,6 +31,12 @@ nlohmann::json runner::stats_line(const frame_source& source, bool final, std::i
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   nlohmann::json j = {{"type", "stats"}, {"frames", frames}};
   if (source.live()) j["final"] = final;
+  // Which half of space a flat or straight array's positions are in (core/fold.hpp): "none" for a 3-D array.
+  const ambiguity_fold& fold = pipe_.fold();
+  j["array_shape"] = fold.shape() == array_shape::planar   ? "planar"
+                     : fold.shape() == array_shape::linear ? "linear"
+                                                           : "spatial";
+  j["hemisphere"] = fold.assumed();
   source.add_stats(j);
   j["audio_seconds"] = round_to(audio_s, 1e-4);
   j["cpu_seconds"] = round_to(cpu_s, 1e-4);

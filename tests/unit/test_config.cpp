@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -14,6 +15,7 @@
 #include "earshot/config/tree.hpp"
 #include "earshot/core/diagnostics.hpp"
 #include "earshot/core/error.hpp"
+#include "earshot/core/fold.hpp"
 #include "earshot/sim/scene.hpp"
 
 #ifndef EARSHOT_SOURCE_DIR
@@ -1187,3 +1189,46 @@ TEST(diagnostics, a_garbage_file_gives_a_capped_list) {
 }
 
 }  // namespace
+
+// array.hemisphere (core/fold.hpp): a word from the list, and one that can resolve the array's own ambiguity.
+TEST(config, hemisphere_must_be_known_and_able_to_resolve_the_array) {
+  const std::string flat = edit("micro_4{ posx: 0 posy: 0 posz: 0.1 }", "micro_4{ posx: 0 posy: -0.1 posz: 0 }");
+  EXPECT_EQ(load_text(flat + "array{ hemisphere: lower }\n").hemisphere, "lower");
+  EXPECT_EQ(load_text(flat).hemisphere, "auto");
+  expect_problem(problems_of(flat + "array{ hemisphere: uper }\n"), 15, 20, "array.hemisphere", "uper",
+                 "did you mean 'upper'?");
+  // The board lies flat (its normal is z): front cannot tell a point above it from its mirror below.
+  expect_problem(problems_of(flat + "array{ hemisphere: front }\n"), 15, 20, "array.hemisphere", "front",
+                 "expected none, auto or a direction within 60 degrees of the plane's normal");
+}
+
+// The shipped configs of off-the-shelf boards (docs/arrays.md): each loads as it is, holds the documented number
+// of microphones, and is the shape the table says, folded into the half the table says.
+TEST(config, shipped_array_configs_load_with_their_shape_and_half) {
+  using earshot::ambiguity_fold;
+  using earshot::array_shape;
+  using earshot::load_settings;
+  struct expected {
+    const char* name;
+    int mics;
+    array_shape shape;
+    const char* half;
+  };
+  const expected rows[] = {
+      {"respeaker_4mic", 4, array_shape::planar, "upper"},   {"respeaker_6mic", 6, array_shape::planar, "upper"},
+      {"respeaker_usb_v2", 4, array_shape::planar, "upper"}, {"matrix_voice", 8, array_shape::planar, "upper"},
+      {"matrix_creator", 8, array_shape::planar, "upper"},   {"minidsp_uma8", 7, array_shape::planar, "upper"},
+      {"minidsp_uma16", 16, array_shape::planar, "upper"},   {"ps3_eye", 4, array_shape::linear, "front"}};
+  std::size_t files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(source_path("configs/arrays")))
+    files += e.path().extension() == ".conf";
+  EXPECT_EQ(files, std::size(rows)) << "a shipped config without a row here (or a row without its file)";
+  for (const auto& r : rows) {
+    const settings s = load_settings(source_path(std::string("configs/arrays/") + r.name + ".conf"));
+    EXPECT_EQ(s.num_channels, r.mics) << r.name;
+    EXPECT_EQ(s.array_name, r.name);
+    const ambiguity_fold f(s.mics_array_frame(), s.hemisphere);
+    EXPECT_EQ(f.shape(), r.shape) << r.name;
+    EXPECT_EQ(f.assumed(), r.half) << r.name;
+  }
+}

@@ -50,6 +50,7 @@ struct settings {
 
   // array{}
   bool origin_is_centroid = true;  ///< array.origin: centroid|config
+  std::string hemisphere = "auto";     ///< array.hemisphere: the half a flat or straight array reports (core/fold.hpp)
   std::string array_name = "earshot";  ///< array.name: letters, digits, _ and - (MQTT topics: docs/mqtt.md)
   bool has_pose = false;        ///< array.pose{} given (even empty): frame and track objects carry "world" positions
   vec3 pose_position_m;         ///< array.pose.posx/posy/posz: the array origin in the world (m)

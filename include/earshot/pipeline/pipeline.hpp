@@ -18,6 +18,7 @@
 #include "earshot/beam/tdoa.hpp"
 #include "earshot/config/settings.hpp"
 #include "earshot/core/blocks.hpp"
+#include "earshot/core/fold.hpp"
 #include "earshot/detect/activity.hpp"
 #include "earshot/dsp/stft.hpp"
 #include "earshot/filter/band_pass.hpp"
@@ -56,6 +57,8 @@ class pipeline {
   const settings& config() const noexcept { return settings_; }
   const sphere_grid& grid() const noexcept { return grid_; }
   const tdoa_table& tdoa() const noexcept { return tdoa_; }
+  /// The half a flat or straight array reports (array.hemisphere): every position in frame_result is in it.
+  const ambiguity_fold& fold() const noexcept { return fold_; }
   /// The whole map of the frame last processed (every grid point's energy) and the sector maps. With the
   /// frequency-domain beamformer, the chain itself needs neither (its maxima and the two-step average are found
   /// coarse to fine, beam/lag_search.hpp), so they are computed only once something asks for them: the first
@@ -93,6 +96,7 @@ class pipeline {
   mutable sector_mapper sectors_;
   potential_finder potential_;
   tracker tracker_;
+  ambiguity_fold fold_;
   spectra spectra_;
   mutable energy_map map_;
   mutable bool maps_on_ = false;       // the map and the sector maps are computed every frame

@@ -19,6 +19,7 @@
 #include "earshot/beam/lag_search.hpp"
 #include "earshot/config/settings.hpp"
 #include "earshot/core/blocks.hpp"
+#include "earshot/core/fold.hpp"
 
 namespace earshot {
 
@@ -50,6 +51,7 @@ class two_step_average {
 
  private:
   const sphere_grid& grid_;
+  ambiguity_fold fold_;  // positions averaged in the half a flat or straight array reports
   int n_, l_;
   std::size_t width_;            // values per frame: grid points, or row_values
   std::vector<float> history_;   // n x width_
