@@ -11,7 +11,7 @@ core=(build-essential cmake pkg-config libgtest-dev libgmock-dev libbenchmark-de
       libsamplerate0-dev nlohmann-json3-dev libcli11-dev espeak-ng sox flac clang-14 libclang-rt-14-dev)
 full=(jackd2 libjack-jackd2-dev chromium libmosquitto-dev mosquitto mosquitto-clients
       libroscpp-dev libstd-msgs-dev libgeometry-msgs-dev libsensor-msgs-dev
-      python3-rosmaster python3-rostopic python3-geometry-msgs python3-sensor-msgs)
+      python3-rosmaster python3-rostopic python3-geometry-msgs python3-sensor-msgs pocketsphinx pocketsphinx-en-us)
 pkgs=("${core[@]}")
 [ "$level" = full ] && pkgs+=("${full[@]}")
 missing=()

@@ -30,6 +30,7 @@
 #include "earshot/run/mqtt_sink.hpp"
 #endif
 #include "earshot/run/runner.hpp"
+#include "earshot/run/separate_sink.hpp"
 #include "earshot/run/server_sink.hpp"
 #include "earshot/sim/scene.hpp"
 #include "fuse.hpp"
@@ -103,6 +104,14 @@ int command_run(const run_args& a, const std::atomic<bool>& stop) {
   const std::unique_ptr<frame_sink> ros = ros_output(a, s);  // --ros
   if (ros) r.add_sink(*ros);
   if (mqtt) r.add_sink(*mqtt);
+  std::unique_ptr<separate_sink> separate;  // --separate DIR
+  if (!a.separate_dir.empty()) {
+    separate_options so;
+    so.method = a.separate_method == "ds" ? separate_method::ds : separate_method::mvdr;
+    so.post_filter = !a.separate_no_postfilter;
+    separate = std::make_unique<separate_sink>(s, a.separate_dir, a.separate_rate, so);
+    r.add_sink(*separate);
+  }
   std::unique_ptr<net_server> server;  // --serve PORT
   std::unique_ptr<server_sink> serve;
   if (a.serve_port > 0) {
@@ -125,9 +134,18 @@ int command_simulate(const simulate_args& a) {
   const settings s = load_settings(a.config);
   const sim::scene sc = sim::load_scene(a.scene);
   if (!sc.arrays.empty()) return command_simulate_arrays(a.config, sc, a.output, a.truth);
-  sim::rendering r = sim::render(sc, s);
-  r.truth["output_gain"] = fit_full_scale(r.interleaved);
+  sim::rendering r = sim::render(sc, s, !a.images.empty());
+  const double gain = fit_full_scale(r.interleaved);
+  r.truth["output_gain"] = gain;
   sim::write_audio(a.output, r.interleaved, r.num_channels, r.sample_rate_hz);
+  if (!a.images.empty()) {  // the same gain as the mix, so that the images add up to it (less the noises)
+    std::filesystem::create_directories(a.images);
+    for (auto& [id, image] : r.images) {
+      for (float& v : image) v = static_cast<float>(v * gain);
+      sim::write_audio((std::filesystem::path(a.images) / ("image_" + std::to_string(id) + ".wav")).string(), image,
+                       r.num_channels, r.sample_rate_hz);
+    }
+  }
   std::ofstream t(a.truth);
   if (!t) throw runtime_failure("cannot create the truth file " + a.truth);
   t << r.truth.dump(1) << "\n";

@@ -21,9 +21,14 @@ struct run_args {
   // --ros (docs/ros.md)
   bool ros = false;
   std::string ros_namespace, ros_frame_id = "earshot";  ///< namespace empty: /earshot/<array.name>
+  // --separate DIR (docs/contracts.md "Separated streams")
+  std::string separate_dir, separate_method = "mvdr";
+  double separate_rate = 16000.0;
+  bool separate_no_postfilter = false;
 };
 struct simulate_args {
   std::string config, scene, output, truth;
+  std::string images;  ///< --images DIR: each source's own image, DIR/image_<id>.wav
 };
 struct eval_args {
   std::string truth, estimates;

@@ -62,12 +62,26 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--mqtt-cafile", run.mqtt_cafile, "mqtts: CA certificates (PEM) to trust (default: the system's)")
       ->needs(mqtt_opt);
 
+  auto* sep_opt = run_cmd->add_option("--separate", run.separate_dir,
+                                      "Write a separated mono WAV per track, DIR/track_<id>.wav, and DIR/tracks.json");
+  run_cmd->add_option("--separate-rate", run.separate_rate, "Sample rate of the separated WAVs (Hz)")
+      ->capture_default_str()
+      ->needs(sep_opt);
+  run_cmd->add_option("--separate-method", run.separate_method, "Beamformer of the separated streams: mvdr or ds")
+      ->check(CLI::IsMember({"mvdr", "ds"}))
+      ->capture_default_str()
+      ->needs(sep_opt);
+  run_cmd->add_flag("--separate-no-postfilter", run.separate_no_postfilter, "No Wiener post-filter on the streams")
+      ->needs(sep_opt);
+
   simulate_args sim;
   auto* sim_cmd = app.add_subcommand("simulate", "Render a simulated scene to a multichannel file and its truth");
   sim_cmd->add_option("--config", sim.config, "Configuration file (the array and sample rate)")->required();
   sim_cmd->add_option("--scene", sim.scene, "Scene file (brace syntax; see docs/scene.md)")->required();
   sim_cmd->add_option("--output", sim.output, "Audio file to write (.wav float or .flac 24-bit)")->required();
   sim_cmd->add_option("--truth", sim.truth, "Truth JSON to write")->required();
+  sim_cmd->add_option("--images", sim.images,
+                      "Also write each source's own image at the microphones (no noise): DIR/image_<id>.wav");
 
   eval_args ev;
   auto* eval_cmd = app.add_subcommand(

@@ -280,7 +280,7 @@ emission make_emission(const scene& sc, const source_spec& src, int id, std::siz
 
 }  // namespace
 
-rendering render(const scene& sc, const settings& s) {
+rendering render(const scene& sc, const settings& s, bool keep_images) {
   const double fs = s.sample_rate_hz;
   const double c = s.speed_of_sound_m_s;
   const std::vector<vec3> mics = s.mics_array_frame();
@@ -337,6 +337,7 @@ rendering render(const scene& sc, const settings& s) {
   std::vector<char> active_mask(num_frames, 0);
   std::vector<std::vector<float>> noise_sum;  // sources with role: noise, added after the SNR reference is taken
 
+  std::vector<std::pair<int, std::vector<float>>> images;
   nlohmann::json truth_sources = nlohmann::json::array();
   nlohmann::json truth_noise = nlohmann::json::array();
   for (std::size_t i = 0; i < sc.sources.size(); ++i) {
@@ -421,6 +422,12 @@ rendering render(const scene& sc, const settings& s) {
                                          : -300.0;
     if (src.noise && noise_sum.empty()) noise_sum.assign(num_mics, std::vector<float>(num_frames, 0.0f));
     auto& sum = src.noise ? noise_sum : clean;
+    if (keep_images) {
+      std::vector<float> image(num_frames * num_mics);
+      for (std::size_t m = 0; m < num_mics; ++m)
+        for (std::size_t n = 0; n < num_frames; ++n) image[n * num_mics + m] = own[m][n];
+      images.emplace_back(id, std::move(image));
+    }
     for (std::size_t m = 0; m < num_mics; ++m) {
       for (std::size_t n = 0; n < num_frames; ++n) sum[m][n] += own[m][n];
       own[m].clear();
@@ -531,6 +538,7 @@ rendering render(const scene& sc, const settings& s) {
     truth["room"] = nullptr;
   }
   out.truth = std::move(truth);
+  out.images = std::move(images);
   return out;
 }
 

@@ -128,6 +128,9 @@ struct rendering {
   double sample_rate_hz = 0.0;
   std::vector<float> interleaved;  ///< frames x channels
   nlohmann::json truth;            ///< see docs/scene.md "Truth"
+  /// With keep_images: each source's own image at the microphones (direct path and reflections, no sensor or
+  /// diffuse noise), frames x channels, with its id; the mix is their sum plus the noises.
+  std::vector<std::pair<int, std::vector<float>>> images;
 };
 
 /// Scene from a parsed brace-syntax tree; throws input_error listing every problem.
@@ -139,7 +142,7 @@ scene load_scene(const std::string& path);
 scene demo_scene();
 
 /// Renders the scene for the array and sample rate of `s`.
-rendering render(const scene& sc, const settings& s);
+rendering render(const scene& sc, const settings& s, bool keep_images = false);
 
 /// Position of a source at time t (array frame).
 vec3 position_at(const source_spec& src, double t_s);

@@ -1,0 +1,122 @@
+// SPDX-License-Identifier: MIT
+// A separated voice per tracked source (issue 17, section 2): for every confirmed track, a beamformer steered to
+// the track's (moving) position, applied to the pipeline's STFT of each frame (pipeline::last_spectra(), Hann
+// window of frame_samples every hop_samples), a post-filter, and the weighted overlap-add synthesis that turns
+// the frames back into one continuous mono signal per track at the input's sample rate.
+//
+// Per bin k (from min_freq_hz to max_freq_hz; the others are zero), with x the num_channels spectra of the frame
+// and d the near-field steering vector of the track's position p (d_m = exp(-j w (|p - mic_m| - |p|) / c)):
+// - delay-and-sum (method ds, the reference): y = d^H x / M;
+// - MVDR (method mvdr, the default): y = w^H x, w = R^-1 d / (d^H R^-1 d), R = R_i + delta I with R_i the
+//   track's own running estimate of the interference-plus-noise cross-spectra: a recursive average of x x^H
+//   (time constant interference_s) where each frame is counted by 1 - presence(k) p_t(k), presence the noise
+//   reducer's decision (spectra::presence: 0 in noise-only bins) and p_t the share of this bin's output power
+//   that the track's own beam holds among every track's beam (so the average learns the other talkers and the
+//   stationary noise, not the target); delta = loading x trace(R_i) / M. A new track's R_i starts from the
+//   mixture's running cross-spectra.
+// - post-filter (post_filter): a Wiener gain G = xi / (1 + xi), at least min_gain, with the decision-directed
+//   a-priori SNR (Ephraim & Malah) against lambda = sum over the other tracks b of |w^H d_b|^2 |y_b|^2 (what their
+//   beams say leaks into this one now) + w^H N w (N: the stationary noise's cross-spectra, learnt where
+//   presence is 0).
+// Synthesis: inverse FFT of G y, times the synthesis window g(n) = h(n) / sum_j h(n + j H)^2 (h the analysis
+// Hann window, H the hop; the least-squares inverse of the STFT: unmodified spectra come back exactly, for any
+// hop up to the frame length), overlap-added. Steering moves are cross-faded by the overlap of the frames.
+// Pre-roll: the last preroll_s of spectra are kept (a ring), and a track's stream starts that far before the frame
+// in which the track was confirmed, so the words said during the confirmation delay are kept.
+// Level: a slow automatic gain (time constant agc_s, on the hops whose level is within 30 dB of the running
+// level) brings each stream to target_rms, with a peak limit at 0.97; the gain moves linearly over each hop.
+// Output: after process(), each slot (up to max_tracks) holds the samples of this frame for one track: H samples,
+// (the pre-roll and H) when the track has just started, the last frame's tail when it has just ended.
+// All memory is allocated in the constructor; process() is noexcept and allocation-free (real-time safe).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "earshot/config/settings.hpp"
+#include "earshot/core/blocks.hpp"
+#include "earshot/dsp/fft.hpp"
+#include "earshot/track/tracker.hpp"
+
+namespace earshot {
+
+enum class separate_method { ds, mvdr };
+
+struct separate_options {
+  separate_method method = separate_method::mvdr;
+  bool post_filter = true;
+  double min_freq_hz = 80.0;
+  double max_freq_hz = 8000.0;  ///< bins above are zero (a 16 kHz output needs no more)
+  double preroll_s = 0.5;
+  double interference_s = 0.4;
+  float loading = 0.02f;
+  float min_gain = 0.1f;
+  float dominance_power = 4.0f;  ///< sharpness of the share of a bin between the tracks' directions
+  bool agc = true;
+  float target_rms = 0.1f;
+  double agc_s = 3.0;
+};
+
+/// One slot's output for the frame last processed.
+struct separated_stream {
+  std::int64_t id = 0;            ///< track id (0: the slot is free)
+  std::int64_t first_sample = 0;  ///< input sample index of samples[0]
+  const float* samples = nullptr;
+  int count = 0;
+  bool started = false;  ///< the track was confirmed in this frame (samples hold the pre-roll)
+  bool ended = false;    ///< the track is gone: samples hold its last frame's tail; the slot is free next frame
+};
+
+class separator {
+ public:
+  separator(const settings& s, const separate_options& o = {});
+  separator(const separator&) = delete;
+  separator& operator=(const separator&) = delete;
+  ~separator();
+
+  /// spectra: this frame's (pipeline::last_spectra()); tracks: the frame's confirmed tracks; first_sample: the
+  /// input sample index of the frame's first sample.
+  void process(const spectra& x, const track_set& tracks, std::int64_t first_sample) noexcept;
+  int num_slots() const noexcept { return max_tracks; }
+  const separated_stream& stream(int slot) const noexcept { return out_[static_cast<std::size_t>(slot)]; }
+  /// For measurements: applies slot's weights and post-filter gains of the frame last processed to other spectra
+  /// of the same frame (one source's image alone, say), writing band bins first_bin() .. first_bin() +
+  /// num_band_bins() - 1 of the output spectrum to out.
+  void shadow(int slot, const spectra& other, cfloat* out) const noexcept;
+  int first_bin() const noexcept { return k0_; }
+  int num_band_bins() const noexcept { return nk_; }
+  int hop_samples() const noexcept { return hop_; }
+  int preroll_frames() const noexcept { return preroll_; }
+  double sample_rate_hz() const noexcept { return fs_; }
+
+ private:
+  struct slot_state;
+  void steer(slot_state& st, vec3 p) noexcept;
+  void beam(slot_state& st, const cfloat* frame) noexcept;  // y, w for every bin
+  void dominance(const cfloat* frame) noexcept;             // every used slot's share of each bin
+  void learn(slot_state& st, const cfloat* frame, const float* presence, bool alone) noexcept;
+  void synthesise(slot_state& st, std::int64_t frame_first) noexcept;
+  void level(slot_state& st, float* hop, int n) noexcept;
+  const cfloat* ring_frame(int age) const noexcept;  // age 0: this frame
+  const float* ring_presence(int age) const noexcept;
+
+  separate_options opt_;
+  int m_, n_, hop_, k0_, k1_, nk_, preroll_;
+  double fs_, c_;
+  std::vector<vec3> mics_;
+  std::vector<double> omega_;  // rad/s per bin (k0..k1)
+  std::vector<float> synth_;   // synthesis window, n_
+  std::vector<cfloat> ring_;   // (preroll+1) x m x nk
+  std::vector<float> ring_p_;  // (preroll+1) x nk
+  int ring_head_ = 0, ring_count_ = 0;
+  std::vector<cfloat> mix_r_;    // nk x m x m: the mixture's running cross-spectra
+  std::vector<cfloat> noise_r_;  // nk x m x m: the stationary noise's (presence 0)
+  float rate_ = 0;               // recursive-average rate per frame
+  std::vector<std::unique_ptr<slot_state>> slots_;
+  std::vector<separated_stream> out_;
+  std::vector<cfloat> chol_, solve_;  // scratch: m x m, m
+  inverse_real_fft ifft_;
+};
+
+}  // namespace earshot

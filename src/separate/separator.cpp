@@ -1,0 +1,384 @@
+// SPDX-License-Identifier: MIT
+#include "earshot/separate/separator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <numbers>
+
+namespace earshot {
+
+struct separator::slot_state {
+  bool used = false;
+  std::int64_t id = 0;
+  std::int64_t next_sample = 0;  // input sample index of this frame's output
+  std::int64_t last_first = 0;   // first sample of the last frame synthesised
+  std::vector<cfloat> d, w;      // nk x m: steering vector and weights
+  std::vector<cfloat> y;         // nk: beam output
+  std::vector<float> gain;       // nk: post-filter gain
+  std::vector<float> clean;      // nk: previous frame's |G y|^2 (decision-directed SNR)
+  std::vector<float> share;      // nk: the track's share of the bin among the tracks' directions
+  std::vector<cfloat> r;         // nk x m x m: interference-plus-noise cross-spectra
+  std::vector<float> acc;        // n: overlap-add accumulator
+  std::vector<float> out;        // this frame's output samples
+  int count = 0;
+  double agc_level = 0;
+  float agc_gain = 1.0f;
+  std::int64_t agc_hops = 0;
+};
+
+namespace {
+
+/// Solves (A + delta I) v = b for a Hermitian positive definite A (m x m, row-major) by Cholesky; l: m x m scratch.
+void solve_hpd(const cfloat* a, float delta, const cfloat* b, cfloat* v, cfloat* l, int m) noexcept {
+  for (int i = 0; i < m; ++i) {
+    for (int j = 0; j <= i; ++j) {
+      cfloat s = a[i * m + j];
+      if (i == j) s += delta;
+      for (int k = 0; k < j; ++k) s -= l[i * m + k] * std::conj(l[j * m + k]);
+      if (i == j) {
+        const float re = std::max(s.real(), 1e-30f);
+        l[i * m + i] = std::sqrt(re);
+      } else {
+        l[i * m + j] = s / l[j * m + j].real();
+      }
+    }
+  }
+  for (int i = 0; i < m; ++i) {  // L z = b
+    cfloat s = b[i];
+    for (int k = 0; k < i; ++k) s -= l[i * m + k] * v[k];
+    v[i] = s / l[i * m + i].real();
+  }
+  for (int i = m - 1; i >= 0; --i) {  // L^H v = z
+    cfloat s = v[i];
+    for (int k = i + 1; k < m; ++k) s -= std::conj(l[k * m + i]) * v[k];
+    v[i] = s / l[i * m + i].real();
+  }
+}
+
+/// a += rate (x x^H - a), m x m.
+void average_outer(cfloat* a, const cfloat* x, std::size_t stride, int m, float rate) noexcept {
+  for (int i = 0; i < m; ++i) {
+    const cfloat xi = x[static_cast<std::size_t>(i) * stride];
+    for (int j = 0; j < m; ++j) {
+      cfloat& e = a[i * m + j];
+      e += rate * (xi * std::conj(x[static_cast<std::size_t>(j) * stride]) - e);
+    }
+  }
+}
+
+/// Re(w^H A w), m x m.
+float quadratic(const cfloat* a, const cfloat* w, int m) noexcept {
+  cfloat s{};
+  for (int i = 0; i < m; ++i) {
+    cfloat t{};
+    for (int j = 0; j < m; ++j) t += a[i * m + j] * w[j];
+    s += std::conj(w[i]) * t;
+  }
+  return std::max(s.real(), 0.0f);
+}
+
+}  // namespace
+
+separator::separator(const settings& s, const separate_options& o)
+    : opt_(o),
+      m_(s.num_channels),
+      n_(s.frame_samples),
+      hop_(s.hop_samples),
+      fs_(s.sample_rate_hz),
+      c_(s.speed_of_sound_m_s),
+      mics_(s.mics_array_frame()),
+      ifft_(static_cast<std::size_t>(s.frame_samples), 1, true) {
+  const int nb = n_ / 2 + 1;
+  k0_ = std::clamp(static_cast<int>(std::ceil(o.min_freq_hz * n_ / fs_)), 1, nb - 1);
+  k1_ = std::clamp(static_cast<int>(std::floor(o.max_freq_hz * n_ / fs_)), k0_, nb - 1);
+  nk_ = k1_ - k0_ + 1;
+  preroll_ = std::max(0, static_cast<int>(std::lround(o.preroll_s * fs_ / hop_)));
+  omega_.resize(static_cast<std::size_t>(nk_));
+  for (int k = 0; k < nk_; ++k) omega_[static_cast<std::size_t>(k)] = 2.0 * std::numbers::pi * (k0_ + k) * fs_ / n_;
+  // Least-squares synthesis window: g = h / sum_j h(n + jH)^2 over the frames that overlap sample n.
+  const auto h = hann_window(static_cast<std::size_t>(n_));
+  synth_.resize(static_cast<std::size_t>(n_));
+  for (int i = 0; i < n_; ++i) {
+    double den = 0;
+    for (int j = i % hop_; j < n_; j += hop_)
+      den += static_cast<double>(h[static_cast<std::size_t>(j)]) * h[static_cast<std::size_t>(j)];
+    synth_[static_cast<std::size_t>(i)] = den > 1e-12 ? static_cast<float>(h[static_cast<std::size_t>(i)] / den) : 0.0f;
+  }
+  const auto mm = static_cast<std::size_t>(m_) * static_cast<std::size_t>(m_);
+  const auto frame_size = static_cast<std::size_t>(m_) * static_cast<std::size_t>(nk_);
+  ring_.assign(static_cast<std::size_t>(preroll_ + 1) * frame_size, cfloat{});
+  ring_p_.assign(static_cast<std::size_t>(preroll_ + 1) * static_cast<std::size_t>(nk_), 0.0f);
+  mix_r_.assign(static_cast<std::size_t>(nk_) * mm, cfloat{});
+  noise_r_.assign(static_cast<std::size_t>(nk_) * mm, cfloat{});
+  rate_ = static_cast<float>(std::min(1.0, hop_ / (fs_ * std::max(o.interference_s, 1e-3))));
+  for (int i = 0; i < max_tracks; ++i) {
+    auto st = std::make_unique<slot_state>();
+    st->d.assign(frame_size, cfloat{});
+    st->w.assign(frame_size, cfloat{});
+    st->y.assign(static_cast<std::size_t>(nk_), cfloat{});
+    st->gain.assign(static_cast<std::size_t>(nk_), 1.0f);
+    st->clean.assign(static_cast<std::size_t>(nk_), 0.0f);
+    st->share.assign(static_cast<std::size_t>(nk_), 1.0f);
+    st->r.assign(static_cast<std::size_t>(nk_) * mm, cfloat{});
+    st->acc.assign(static_cast<std::size_t>(n_), 0.0f);
+    st->out.assign(static_cast<std::size_t>(preroll_ + 1) * hop_ + n_, 0.0f);
+    slots_.push_back(std::move(st));
+  }
+  out_.resize(max_tracks);
+  chol_.assign(mm, cfloat{});
+  solve_.assign(static_cast<std::size_t>(m_), cfloat{});
+}
+
+separator::~separator() = default;
+
+const cfloat* separator::ring_frame(int age) const noexcept {
+  const int cap = preroll_ + 1;
+  const int i = ((ring_head_ - age) % cap + cap) % cap;
+  return ring_.data() + static_cast<std::size_t>(i) * m_ * nk_;
+}
+
+const float* separator::ring_presence(int age) const noexcept {
+  const int cap = preroll_ + 1;
+  const int i = ((ring_head_ - age) % cap + cap) % cap;
+  return ring_p_.data() + static_cast<std::size_t>(i) * nk_;
+}
+
+void separator::steer(slot_state& st, vec3 p) noexcept {
+  const double c = c_;
+  const double r0 = norm(p);
+  for (int mi = 0; mi < m_; ++mi) {
+    const double dt = (norm(p - mics_[static_cast<std::size_t>(mi)]) - r0) / c;
+    for (int k = 0; k < nk_; ++k) {
+      const double ph = -omega_[static_cast<std::size_t>(k)] * dt;
+      st.d[static_cast<std::size_t>(k) * m_ + mi] =
+          cfloat(static_cast<float>(std::cos(ph)), static_cast<float>(std::sin(ph)));
+    }
+  }
+}
+
+void separator::beam(slot_state& st, const cfloat* frame) noexcept {
+  const auto mm = static_cast<std::size_t>(m_) * m_;
+  const float inv_m = 1.0f / static_cast<float>(m_);
+  for (int k = 0; k < nk_; ++k) {
+    const cfloat* d = st.d.data() + static_cast<std::size_t>(k) * m_;
+    cfloat* w = st.w.data() + static_cast<std::size_t>(k) * m_;
+    if (opt_.method == separate_method::mvdr) {
+      const cfloat* r = st.r.data() + static_cast<std::size_t>(k) * mm;
+      float tr = 0, tr_mix = 0;
+      for (int i = 0; i < m_; ++i) {
+        tr += r[i * m_ + i].real();
+        tr_mix += mix_r_[static_cast<std::size_t>(k) * mm + static_cast<std::size_t>(i) * m_ + i].real();
+      }
+      const float delta = opt_.loading * std::max(tr, 1e-3f * tr_mix) * inv_m + 1e-30f;
+      solve_hpd(r, delta, d, solve_.data(), chol_.data(), m_);
+      cfloat den{};
+      for (int i = 0; i < m_; ++i) den += std::conj(d[i]) * solve_[static_cast<std::size_t>(i)];
+      const float dr = den.real();
+      if (dr > 0 && std::isfinite(dr)) {
+        for (int i = 0; i < m_; ++i) w[i] = solve_[static_cast<std::size_t>(i)] / dr;
+      } else {
+        for (int i = 0; i < m_; ++i) w[i] = d[i] * inv_m;
+      }
+    } else {
+      for (int i = 0; i < m_; ++i) w[i] = d[i] * inv_m;
+    }
+    cfloat y{};
+    for (int i = 0; i < m_; ++i) y += std::conj(w[i]) * frame[static_cast<std::size_t>(i) * nk_ + k];
+    st.y[static_cast<std::size_t>(k)] = y;
+  }
+}
+
+void separator::dominance(const cfloat* frame) noexcept {
+  const float beta = opt_.dominance_power;
+  for (int k = 0; k < nk_; ++k) {
+    float own = 0;
+    for (int i = 0; i < m_; ++i) own += std::norm(frame[static_cast<std::size_t>(i) * nk_ + k]);
+    const float norm_x = 1.0f / (static_cast<float>(m_) * own + 1e-30f);
+    float sum = 0;
+    for (auto& sp : slots_) {
+      if (!sp->used) continue;
+      const cfloat* d = sp->d.data() + static_cast<std::size_t>(k) * m_;
+      cfloat y{};
+      for (int i = 0; i < m_; ++i) y += std::conj(d[i]) * frame[static_cast<std::size_t>(i) * nk_ + k];
+      const float v = std::pow(std::min(1.0f, std::norm(y) * norm_x), beta) + 1e-20f;
+      sp->share[static_cast<std::size_t>(k)] = v;
+      sum += v;
+    }
+    for (auto& sp : slots_)
+      if (sp->used) sp->share[static_cast<std::size_t>(k)] /= sum;
+  }
+}
+
+void separator::learn(slot_state& st, const cfloat* frame, const float* presence, bool alone) noexcept {
+  const auto mm = static_cast<std::size_t>(m_) * m_;
+  for (int k = 0; k < nk_; ++k) {
+    const float share = alone ? 1.0f : st.share[static_cast<std::size_t>(k)];
+    const float u = 1.0f - presence[k] * share;
+    if (u > 0)
+      average_outer(st.r.data() + static_cast<std::size_t>(k) * mm, frame + k, static_cast<std::size_t>(nk_), m_,
+                    rate_ * u);
+  }
+}
+
+void separator::synthesise(slot_state& st, std::int64_t frame_first) noexcept {
+  cfloat* in = ifft_.input();
+  for (int k = 0; k < nk_; ++k) in[k0_ + k] = st.gain[static_cast<std::size_t>(k)] * st.y[static_cast<std::size_t>(k)];
+  ifft_.execute();
+  const float* t = ifft_.output();
+  const float scale = 1.0f / static_cast<float>(n_);
+  for (int i = 0; i < n_; ++i)
+    st.acc[static_cast<std::size_t>(i)] += t[i] * scale * synth_[static_cast<std::size_t>(i)];
+  if (st.count == 0) st.next_sample = frame_first;
+  st.last_first = frame_first;
+  float* hop = st.out.data() + st.count;
+  std::memcpy(hop, st.acc.data(), sizeof(float) * static_cast<std::size_t>(hop_));
+  level(st, hop, hop_);
+  st.count += hop_;
+  std::memmove(st.acc.data(), st.acc.data() + hop_, sizeof(float) * static_cast<std::size_t>(n_ - hop_));
+  std::fill(st.acc.begin() + (n_ - hop_), st.acc.end(), 0.0f);
+}
+
+void separator::level(slot_state& st, float* hop, int n) noexcept {
+  if (!opt_.agc) return;
+  double p = 0;
+  float peak = 0;
+  for (int i = 0; i < n; ++i) {
+    p += static_cast<double>(hop[i]) * hop[i];
+    peak = std::max(peak, std::abs(hop[i]));
+  }
+  p /= std::max(n, 1);
+  if (p > 1e-14 && (st.agc_hops == 0 || p > 1e-3 * st.agc_level)) {
+    const double a = std::max(1.0 / static_cast<double>(st.agc_hops + 1), n / (fs_ * opt_.agc_s));
+    st.agc_level += a * (p - st.agc_level);
+    ++st.agc_hops;
+  }
+  float target = st.agc_level > 0 ? static_cast<float>(opt_.target_rms / std::sqrt(st.agc_level)) : st.agc_gain;
+  target = std::min(target, 1e4f);
+  if (peak * target > 0.97f) target = 0.97f / peak;
+  const float g0 = std::min(st.agc_hops <= 1 ? target : st.agc_gain, peak > 0 ? 0.97f / peak : 1e4f);
+  for (int i = 0; i < n; ++i) {
+    const float g = g0 + (target - g0) * static_cast<float>(i + 1) / static_cast<float>(n);
+    hop[i] = std::clamp(hop[i] * g, -0.99f, 0.99f);
+  }
+  st.agc_gain = target;
+}
+
+void separator::shadow(int slot, const spectra& other, cfloat* out) const noexcept {
+  const slot_state& st = *slots_[static_cast<std::size_t>(slot)];
+  for (int k = 0; k < nk_; ++k) {
+    const cfloat* w = st.w.data() + static_cast<std::size_t>(k) * m_;
+    cfloat y{};
+    for (int i = 0; i < m_; ++i) y += std::conj(w[i]) * other.channel(i)[k0_ + k];
+    out[k] = st.gain[static_cast<std::size_t>(k)] * y;
+  }
+}
+
+void separator::process(const spectra& x, const track_set& tracks, std::int64_t first_sample) noexcept {
+  // The ring of recent frames (band bins only) and the mixture's and the noise's running cross-spectra.
+  const int cap = preroll_ + 1;
+  ring_head_ = (ring_head_ + 1) % cap;
+  ring_count_ = std::min(ring_count_ + 1, cap);
+  cfloat* f = ring_.data() + static_cast<std::size_t>(ring_head_) * m_ * nk_;
+  float* pr = ring_p_.data() + static_cast<std::size_t>(ring_head_) * nk_;
+  for (int c = 0; c < m_; ++c)
+    std::memcpy(f + static_cast<std::size_t>(c) * nk_, x.channel(c) + k0_, sizeof(cfloat) * nk_);
+  std::memcpy(pr, x.presence.data() + k0_, sizeof(float) * nk_);
+  const auto mm = static_cast<std::size_t>(m_) * m_;
+  for (int k = 0; k < nk_; ++k) {
+    average_outer(mix_r_.data() + k * mm, f + k, static_cast<std::size_t>(nk_), m_, rate_);
+    if (pr[k] < 1.0f)
+      average_outer(noise_r_.data() + k * mm, f + k, static_cast<std::size_t>(nk_), m_, rate_ * (1.0f - pr[k]));
+  }
+
+  auto find = [&](std::int64_t id) -> const track* {
+    for (int i = 0; i < tracks.count; ++i)
+      if (tracks.items[static_cast<std::size_t>(i)].id == id) return &tracks.items[static_cast<std::size_t>(i)];
+    return nullptr;
+  };
+  // Ended tracks: emit the overlap-add tail.
+  for (int s = 0; s < max_tracks; ++s) {
+    slot_state& st = *slots_[static_cast<std::size_t>(s)];
+    separated_stream& o = out_[static_cast<std::size_t>(s)];
+    o = separated_stream{};
+    st.count = 0;
+    if (!st.used || find(st.id) != nullptr) continue;
+    const int tail = n_ - hop_;
+    std::memcpy(st.out.data(), st.acc.data(), sizeof(float) * static_cast<std::size_t>(tail));
+    level(st, st.out.data(), tail);
+    st.used = false;
+    o = {st.id, st.last_first + hop_, st.out.data(), tail, false, true};
+  }
+  // Continuing tracks: every beam first (the post-filter and the interference estimates compare them).
+  int num_used = 0;
+  for (auto& sp : slots_)
+    if (sp->used) {
+      steer(*sp, find(sp->id)->position.position);
+      beam(*sp, f);
+      ++num_used;
+    }
+  auto post = [&](slot_state& st, const cfloat* frame, bool alone) {
+    (void)frame;
+    for (int k = 0; k < nk_; ++k) {
+      const cfloat* w = st.w.data() + static_cast<std::size_t>(k) * m_;
+      const float lambda = quadratic(noise_r_.data() + k * mm, w, m_);
+      const float py = std::norm(st.y[static_cast<std::size_t>(k)]);
+      float g = 1.0f;
+      if (opt_.post_filter) {
+        if (lambda > 0) {
+          const float xi =
+              0.5f * st.clean[static_cast<std::size_t>(k)] / lambda + 0.5f * std::max(py / lambda - 1.0f, 0.0f);
+          g = xi / (1.0f + xi);
+        }
+        if (!alone) g *= st.share[static_cast<std::size_t>(k)];
+        g = std::max(opt_.min_gain, g);
+      }
+      st.gain[static_cast<std::size_t>(k)] = g;
+      st.clean[static_cast<std::size_t>(k)] = g * g * py;
+    }
+  };
+  if (num_used >= 2) dominance(f);
+  for (auto& sp : slots_)
+    if (sp->used) post(*sp, f, num_used < 2);
+  for (auto& sp : slots_)
+    if (sp->used) learn(*sp, f, pr, num_used < 2);
+  for (int s = 0; s < max_tracks; ++s) {
+    slot_state& st = *slots_[static_cast<std::size_t>(s)];
+    if (!st.used) continue;
+    synthesise(st, first_sample);
+    out_[static_cast<std::size_t>(s)] = {st.id, st.next_sample, st.out.data(), st.count, false, false};
+  }
+  // New tracks: a free slot, the pre-roll from the ring, then this frame.
+  for (int i = 0; i < tracks.count; ++i) {
+    const track& t = tracks.items[static_cast<std::size_t>(i)];
+    bool held = false;
+    for (const auto& sp : slots_) held = held || (sp->used && sp->id == t.id);
+    if (held) continue;
+    int s = 0;
+    while (s < max_tracks && (slots_[static_cast<std::size_t>(s)]->used || out_[static_cast<std::size_t>(s)].ended))
+      ++s;
+    if (s == max_tracks) break;
+    slot_state& st = *slots_[static_cast<std::size_t>(s)];
+    st.used = true;
+    st.id = t.id;
+    st.count = 0;
+    std::copy(noise_r_.begin(), noise_r_.end(), st.r.begin());
+    std::fill(st.acc.begin(), st.acc.end(), 0.0f);
+    std::fill(st.clean.begin(), st.clean.end(), 0.0f);
+    st.agc_level = 0;
+    st.agc_gain = 1.0f;
+    st.agc_hops = 0;
+    steer(st, t.position.position);
+    const int back = ring_count_ - 1;
+    for (int age = back; age >= 0; --age) {
+      const cfloat* fr = ring_frame(age);
+      beam(st, fr);
+      post(st, fr, true);
+      learn(st, fr, ring_presence(age), true);
+      synthesise(st, first_sample - static_cast<std::int64_t>(age) * hop_);
+    }
+    out_[static_cast<std::size_t>(s)] = {st.id, st.next_sample, st.out.data(), st.count, true, false};
+  }
+}
+
+}  // namespace earshot

@@ -1,0 +1,160 @@
+// SPDX-License-Identifier: MIT
+// Separated streams (issue 17, section 2; docs/ACCURACY.md "Separated streams"): two espeak-ng talkers 60-90
+// degrees apart at equal level in rooms with RT60 0.3-0.5 s, sensor noise. The signal-to-interference ratio of
+// each track's stream is measured from the simulator's images of the two sources (sim::render keep_images): the
+// stream's weights and post-filter gains of every frame applied to each image alone (separator::shadow), against
+// the best single microphone's ratio of the two images over the same frames and band. Also: the stream starts
+// before the talker's onset and holds its first 100 ms (the pre-roll).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "earshot/config/tree.hpp"
+#include "earshot/dsp/stft.hpp"
+#include "earshot/pipeline/pipeline.hpp"
+#include "earshot/separate/separator.hpp"
+#include "earshot/sim/scene.hpp"
+#include "separate_support.hpp"
+#include "support.hpp"
+
+namespace earshot::test {
+namespace {
+
+struct sir_result {
+  double best_mic_db[2] = {0, 0}, out_db[2] = {0, 0};
+  double t0_s[2] = {-1, -1}, onset_s[2] = {0, 0}, confirmed_s[2] = {-1, -1};
+  double onset_rise_db[2] = {0, 0};  // stream level in the first 100 ms after the onset over the 100 ms before
+};
+
+double angle_between_deg(double a, double b) {
+  double d = std::fmod(std::abs(a - b), 360.0);
+  return d > 180.0 ? 360.0 - d : d;
+}
+
+sir_result measure(const settings& s, const room_case& c, const separate_options& o) {
+  const sim::scene sc = sim::scene_from_tree(config::parse_text(room_scene(c), c.name), c.name);
+  const sim::rendering r = sim::render(sc, s, true);
+  const int m = s.num_channels, n = s.frame_samples, hop = s.hop_samples;
+  const std::size_t total = r.interleaved.size() / static_cast<std::size_t>(m);
+  pipeline p(s);
+  separator sep(s, o);
+  stft img_stft(m, n);
+  spectra img[2] = {spectra(m, n / 2 + 1), spectra(m, n / 2 + 1)};
+  audio_frame frame(m, n), img_frame(m, n);
+  frame_result res;
+  const int k0 = sep.first_bin(), nk = sep.num_band_bins();
+  std::vector<cfloat> y(static_cast<std::size_t>(nk));
+  double e_out[2][2] = {}, e_mic[2][16][2] = {};
+  std::vector<float> stream[2];
+  std::int64_t stream_first[2] = {-1, -1};
+  std::int64_t held_id[2] = {0, 0};
+  sir_result out;
+  for (int i = 0; i < 2; ++i) out.onset_s[i] = r.truth["sources"][static_cast<std::size_t>(i)]["active"][0][0];
+  auto deinterleave = [&](const std::vector<float>& x, std::size_t first, audio_frame& f) {
+    for (int ch = 0; ch < m; ++ch)
+      for (int j = 0; j < n; ++j) f.channel(ch)[j] = x[(first + static_cast<std::size_t>(j)) * m + ch];
+  };
+  for (std::int64_t fi = 0; static_cast<std::size_t>(fi * hop + n) <= total; ++fi) {
+    const auto first = static_cast<std::size_t>(fi * hop);
+    deinterleave(r.interleaved, first, frame);
+    frame.index = fi;
+    frame.first_sample = static_cast<std::int64_t>(first);
+    p.process(frame, res);
+    sep.process(p.last_spectra(), res.tracks, frame.first_sample);
+    for (int i = 0; i < 2; ++i) {
+      deinterleave(r.images[static_cast<std::size_t>(i)].second, first, img_frame);
+      img_stft.process(img_frame, img[i]);
+    }
+    for (int src = 0; src < 2; ++src) {
+      const double az = c.talkers[static_cast<std::size_t>(src)].azimuth_deg;
+      int slot = -1;
+      for (int sl = 0; sl < sep.num_slots() && slot < 0; ++sl) {
+        const separated_stream& st = sep.stream(sl);
+        if (st.id == 0 || st.ended) continue;
+        for (int t = 0; t < res.tracks.count; ++t) {
+          const track& tr = res.tracks.items[static_cast<std::size_t>(t)];
+          if (tr.id == st.id && angle_between_deg(tr.position.azimuth_deg, az) < 20.0 &&
+              (held_id[src] == 0 || held_id[src] == st.id))
+            slot = sl;
+        }
+      }
+      if (slot < 0) continue;
+      const separated_stream& st = sep.stream(slot);
+      if (held_id[src] == 0) {
+        held_id[src] = st.id;
+        stream_first[src] = st.first_sample;
+        out.t0_s[src] = static_cast<double>(st.first_sample) / s.sample_rate_hz;
+        out.confirmed_s[src] = static_cast<double>(frame.first_sample) / s.sample_rate_hz;
+      }
+      const auto off = static_cast<std::size_t>(st.first_sample - stream_first[src]);
+      auto& v = stream[src];
+      if (v.size() < off + static_cast<std::size_t>(st.count)) v.resize(off + static_cast<std::size_t>(st.count), 0.0f);
+      for (int j = 0; j < st.count; ++j) v[off + static_cast<std::size_t>(j)] += st.samples[j];
+      for (int i = 0; i < 2; ++i) {
+        sep.shadow(slot, img[i], y.data());
+        for (const cfloat& b : y) e_out[src][i] += std::norm(b);
+        for (int ch = 0; ch < m; ++ch)
+          for (int k = 0; k < nk; ++k) e_mic[src][ch][i] += std::norm(img[i].channel(ch)[k0 + k]);
+      }
+    }
+  }
+  for (int src = 0; src < 2; ++src) {
+    const int other = 1 - src;
+    out.out_db[src] = 10.0 * std::log10((e_out[src][src] + 1e-30) / (e_out[src][other] + 1e-30));
+    out.best_mic_db[src] = -1e9;
+    for (int ch = 0; ch < m; ++ch)
+      out.best_mic_db[src] = std::max(
+          out.best_mic_db[src], 10.0 * std::log10((e_mic[src][ch][src] + 1e-30) / (e_mic[src][ch][other] + 1e-30)));
+    // Onset: the stream's power in the 100 ms after the onset over the 100 ms before it.
+    const auto& v = stream[src];
+    const auto tenth = static_cast<std::int64_t>(0.1 * s.sample_rate_hz);
+    const auto onset = static_cast<std::int64_t>(out.onset_s[src] * s.sample_rate_hz) - stream_first[src];
+    auto power = [&](std::int64_t a, std::int64_t b) {
+      double e = 1e-20;
+      for (std::int64_t j = std::max<std::int64_t>(a, 0);
+           j < std::min<std::int64_t>(b, static_cast<std::int64_t>(v.size())); ++j)
+        e += static_cast<double>(v[static_cast<std::size_t>(j)]) * v[static_cast<std::size_t>(j)];
+      return e;
+    };
+    out.onset_rise_db[src] = 10.0 * std::log10(power(onset, onset + tenth) / power(onset - tenth, onset));
+  }
+  return out;
+}
+
+void report_and_check(const char* label, const separate_options& o, double min_gain_db, double min_mean_gain_db) {
+  const settings s = config("roman.conf");
+  double sum = 0;
+  int count = 0;
+  for (const auto& c : two_talker_cases()) {
+    const sir_result r = measure(s, c, o);
+    for (int i = 0; i < 2; ++i) {
+      const double gain = r.out_db[i] - r.best_mic_db[i];
+      std::printf(
+          "%s %s talker %d (%s): best mic SIR %.1f dB, stream %.1f dB, improvement %.1f dB; onset %.2f s, "
+          "confirmed %.2f s, stream from %.2f s, first 100 ms %.1f dB over the 100 ms before\n",
+          label, c.name.c_str(), i + 1, c.talkers[static_cast<std::size_t>(i)].text.c_str(), r.best_mic_db[i],
+          r.out_db[i], gain, r.onset_s[i], r.confirmed_s[i], r.t0_s[i], r.onset_rise_db[i]);
+      ASSERT_GE(r.t0_s[i], 0.0) << c.name << " talker " << i + 1 << ": no track near its direction";
+      EXPECT_GE(gain, min_gain_db) << c.name << " talker " << i + 1;
+      EXPECT_LE(r.t0_s[i], r.onset_s[i]) << c.name << " talker " << i + 1 << ": the stream starts after the onset";
+      EXPECT_GE(r.onset_rise_db[i], 6.0) << c.name << " talker " << i + 1 << ": the first 100 ms are missing";
+      sum += gain;
+      ++count;
+    }
+  }
+  std::printf("%s: mean SIR improvement %.1f dB over %d talkers\n", label, sum / count, count);
+  EXPECT_GE(sum / count, min_mean_gain_db);
+}
+
+TEST(Separate, TwoTalkersSirMvdr) { report_and_check("mvdr+postfilter", separate_options{}, 12.0, 12.0); }
+
+TEST(Separate, TwoTalkersSirDelayAndSum) {
+  separate_options o;
+  o.method = separate_method::ds;
+  o.post_filter = false;
+  report_and_check("delay-and-sum", o, 0.0, 0.5);
+}
+
+}  // namespace
+}  // namespace earshot::test
