@@ -55,9 +55,10 @@ inline std::string room_scene(const room_case& c) {
     char line[256];
     // A fan's level relative to the talker at the microphones is set in the test from the truth's mic_level_db;
     // -25 dB at 1 m, 1.2 m away, puts it about 5 dB below a -20 dB talker at 1.5 m.
-    std::snprintf(line, sizeof line,
-                  " source_%d{ signal: fan level_db: -25 position_1{ azimuth: %g elevation: -20 distance: 1.2 } }\n",
-                  id++, c.talkers.front().azimuth_deg + 100.0);
+    std::snprintf(
+        line, sizeof line,
+        " source_%d{ signal: fan role: noise level_db: -25 position_1{ azimuth: %g elevation: -20 distance: 1.2 } }\n",
+        id++, c.talkers.front().azimuth_deg + 100.0);
     s += line;
   }
   return s + "}\n";

@@ -127,6 +127,16 @@ separator::separator(const settings& s, const separate_options& o)
   }
   out_.resize(max_tracks);
   chol_.assign(mm, cfloat{});
+  model_.assign(mm, cfloat{});
+  diffuse_.assign(static_cast<std::size_t>(nk_) * mm, 0.0f);
+  for (int k = 0; k < nk_; ++k)
+    for (int i = 0; i < m_; ++i)
+      for (int j = 0; j < m_; ++j) {
+        const double x = omega_[static_cast<std::size_t>(k)] *
+                         norm(mics_[static_cast<std::size_t>(i)] - mics_[static_cast<std::size_t>(j)]) / c_;
+        diffuse_[static_cast<std::size_t>(k) * mm + static_cast<std::size_t>(i * m_ + j)] =
+            static_cast<float>(x < 1e-9 ? 1.0 : std::sin(x) / x);
+      }
   solve_.assign(static_cast<std::size_t>(m_), cfloat{});
 }
 
@@ -171,7 +181,19 @@ void separator::beam(slot_state& st, const cfloat* frame) noexcept {
         tr_mix += mix_r_[static_cast<std::size_t>(k) * mm + static_cast<std::size_t>(i) * m_ + i].real();
       }
       const float delta = opt_.loading * std::max(tr, 1e-3f * tr_mix) * inv_m + 1e-30f;
-      solve_hpd(r, delta, d, solve_.data(), chol_.data(), m_);
+      // The learnt estimate plus a model: the other tracks' direct paths and a diffuse field, at the mixture's
+      // mean power in this bin.
+      const float p_mix = tr_mix * inv_m;
+      const float* gam = diffuse_.data() + static_cast<std::size_t>(k) * mm;
+      for (std::size_t e = 0; e < mm; ++e) model_[e] = r[e] + opt_.diffuse_weight * p_mix * gam[e];
+      for (const auto& o : slots_) {
+        if (!o->used || o.get() == &st) continue;
+        const cfloat* db = o->d.data() + static_cast<std::size_t>(k) * m_;
+        const float a = opt_.null_weight * p_mix;
+        for (int i = 0; i < m_; ++i)
+          for (int j = 0; j < m_; ++j) model_[static_cast<std::size_t>(i * m_ + j)] += a * db[i] * std::conj(db[j]);
+      }
+      solve_hpd(model_.data(), delta, d, solve_.data(), chol_.data(), m_);
       cfloat den{};
       for (int i = 0; i < m_; ++i) den += std::conj(d[i]) * solve_[static_cast<std::size_t>(i)];
       const float dr = den.real();
@@ -198,10 +220,15 @@ void separator::dominance(const cfloat* frame) noexcept {
     float sum = 0;
     for (auto& sp : slots_) {
       if (!sp->used) continue;
-      const cfloat* d = sp->d.data() + static_cast<std::size_t>(k) * m_;
-      cfloat y{};
-      for (int i = 0; i < m_; ++i) y += std::conj(d[i]) * frame[static_cast<std::size_t>(i) * nk_ + k];
-      const float v = std::pow(std::min(1.0f, std::norm(y) * norm_x), beta) + 1e-20f;
+      float v;
+      if (opt_.share_from_beams) {
+        v = std::pow(std::norm(sp->y[static_cast<std::size_t>(k)]) * norm_x, beta) + 1e-30f;
+      } else {
+        const cfloat* d = sp->d.data() + static_cast<std::size_t>(k) * m_;
+        cfloat y{};
+        for (int i = 0; i < m_; ++i) y += std::conj(d[i]) * frame[static_cast<std::size_t>(i) * nk_ + k];
+        v = std::pow(std::min(1.0f, std::norm(y) * norm_x), beta) + 1e-20f;
+      }
       sp->share[static_cast<std::size_t>(k)] = v;
       sum += v;
     }
@@ -314,9 +341,10 @@ void separator::process(const spectra& x, const track_set& tracks, std::int64_t 
   for (auto& sp : slots_)
     if (sp->used) {
       steer(*sp, find(sp->id)->position.position);
-      beam(*sp, f);
       ++num_used;
     }
+  for (auto& sp : slots_)
+    if (sp->used) beam(*sp, f);
   auto post = [&](slot_state& st, const cfloat* frame, bool alone) {
     (void)frame;
     for (int k = 0; k < nk_; ++k) {

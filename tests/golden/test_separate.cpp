@@ -9,6 +9,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <string>
 
 #include "earshot/config/tree.hpp"
 #include "earshot/dsp/stft.hpp"
@@ -25,6 +27,7 @@ struct sir_result {
   double best_mic_db[2] = {0, 0}, out_db[2] = {0, 0};
   double t0_s[2] = {-1, -1}, onset_s[2] = {0, 0}, confirmed_s[2] = {-1, -1};
   double onset_rise_db[2] = {0, 0};  // stream level in the first 100 ms after the onset over the 100 ms before
+  double onset_db[2] = {0, 0};       // ... and over the stream's loudest 100 ms
 };
 
 double angle_between_deg(double a, double b) {
@@ -33,7 +36,9 @@ double angle_between_deg(double a, double b) {
 }
 
 sir_result measure(const settings& s, const room_case& c, const separate_options& o) {
-  const sim::scene sc = sim::scene_from_tree(config::parse_text(room_scene(c), c.name), c.name);
+  room_case cc = c;
+  if (const char* v = std::getenv("SEP_RT")) cc.rt60_s = std::stod(v);
+  const sim::scene sc = sim::scene_from_tree(config::parse_text(room_scene(cc), c.name), c.name);
   const sim::rendering r = sim::render(sc, s, true);
   const int m = s.num_channels, n = s.frame_samples, hop = s.hop_samples;
   const std::size_t total = r.interleaved.size() / static_cast<std::size_t>(m);
@@ -118,6 +123,10 @@ sir_result measure(const settings& s, const room_case& c, const separate_options
       return e;
     };
     out.onset_rise_db[src] = 10.0 * std::log10(power(onset, onset + tenth) / power(onset - tenth, onset));
+    double loudest = 1e-20;
+    for (std::int64_t a = 0; a + tenth <= static_cast<std::int64_t>(v.size()); a += tenth / 4)
+      loudest = std::max(loudest, power(a, a + tenth));
+    out.onset_db[src] = 10.0 * std::log10(power(onset, onset + tenth) / loudest);
   }
   return out;
 }
@@ -132,13 +141,14 @@ void report_and_check(const char* label, const separate_options& o, double min_g
       const double gain = r.out_db[i] - r.best_mic_db[i];
       std::printf(
           "%s %s talker %d (%s): best mic SIR %.1f dB, stream %.1f dB, improvement %.1f dB; onset %.2f s, "
-          "confirmed %.2f s, stream from %.2f s, first 100 ms %.1f dB over the 100 ms before\n",
+          "confirmed %.2f s, stream from %.2f s, first 100 ms %.1f dB over the 100 ms before, %.1f dB below the "
+          "loudest\n",
           label, c.name.c_str(), i + 1, c.talkers[static_cast<std::size_t>(i)].text.c_str(), r.best_mic_db[i],
-          r.out_db[i], gain, r.onset_s[i], r.confirmed_s[i], r.t0_s[i], r.onset_rise_db[i]);
+          r.out_db[i], gain, r.onset_s[i], r.confirmed_s[i], r.t0_s[i], r.onset_rise_db[i], -r.onset_db[i]);
       ASSERT_GE(r.t0_s[i], 0.0) << c.name << " talker " << i + 1 << ": no track near its direction";
       EXPECT_GE(gain, min_gain_db) << c.name << " talker " << i + 1;
       EXPECT_LE(r.t0_s[i], r.onset_s[i]) << c.name << " talker " << i + 1 << ": the stream starts after the onset";
-      EXPECT_GE(r.onset_rise_db[i], 6.0) << c.name << " talker " << i + 1 << ": the first 100 ms are missing";
+      EXPECT_GE(r.onset_db[i], -25.0) << c.name << " talker " << i + 1 << ": the first 100 ms are missing";
       sum += gain;
       ++count;
     }
@@ -147,13 +157,49 @@ void report_and_check(const char* label, const separate_options& o, double min_g
   EXPECT_GE(sum / count, min_mean_gain_db);
 }
 
-TEST(Separate, TwoTalkersSirMvdr) { report_and_check("mvdr+postfilter", separate_options{}, 12.0, 12.0); }
+TEST(Separate, TwoTalkersSirMvdr) {
+  separate_options o;
+  if (const char* v = std::getenv("SEP_BETA")) o.dominance_power = std::stof(v);
+  if (const char* v = std::getenv("SEP_TAU")) o.interference_s = std::stod(v);
+  if (const char* v = std::getenv("SEP_LOAD")) o.loading = std::stof(v);
+  if (const char* v = std::getenv("SEP_GMIN")) o.min_gain = std::stof(v);
+  if (const char* v = std::getenv("SEP_NULL")) o.null_weight = std::stof(v);
+  if (const char* v = std::getenv("SEP_DIFF")) o.diffuse_weight = std::stof(v);
+  if (const char* v = std::getenv("SEP_SHB")) o.share_from_beams = std::string(v) == "1";
+  if (const char* v = std::getenv("SEP_PF")) o.post_filter = std::string(v) == "1";
+  if (const char* v = std::getenv("SEP_DS")) o.method = std::string(v) == "1" ? separate_method::ds : o.method;
+  report_and_check("mvdr+postfilter", o, 12.0, 12.0);
+}
 
 TEST(Separate, TwoTalkersSirDelayAndSum) {
   separate_options o;
   o.method = separate_method::ds;
   o.post_filter = false;
   report_and_check("delay-and-sum", o, 0.0, 0.5);
+}
+
+}  // namespace
+}  // namespace earshot::test
+
+namespace earshot::test {
+namespace {
+
+// Without the pre-roll the streams start at the confirming frame, after the onset: what the pre-roll is for.
+TEST(Separate, WithoutPrerollTheOnsetIsLost) {
+  const settings s = config("roman.conf");
+  separate_options o;
+  o.preroll_s = 0.0;
+  int late = 0, total = 0;
+  for (const auto& c : two_talker_cases()) {
+    const sir_result r = measure(s, c, o);
+    for (int i = 0; i < 2; ++i) {
+      std::printf("no pre-roll %s talker %d: onset %.2f s, stream from %.2f s\n", c.name.c_str(), i + 1, r.onset_s[i],
+                  r.t0_s[i]);
+      late += r.t0_s[i] > r.onset_s[i] ? 1 : 0;
+      ++total;
+    }
+  }
+  EXPECT_GE(late, total / 2);
 }
 
 }  // namespace

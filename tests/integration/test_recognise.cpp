@@ -93,10 +93,11 @@ void judge(const std::string& dir, const room_case& c, conditions& out) {
   simulate();
   if (c.fan) {  // the fan 5 dB below the talker at the microphones
     const auto t = nlohmann::json::parse(read_text(truth));
-    const double talker = t["sources"][0]["mic_level_db"], fan = t["noise_sources"][0]["mic_level_db"];
-    const std::string from = "signal: fan level_db: -25";
+    const double talker = t.at("sources").at(0).at("mic_level_db"),
+                 fan = t.at("noise_sources").at(0).at("mic_level_db");
+    const std::string from = "signal: fan role: noise level_db: -25";
     char to[64];
-    std::snprintf(to, sizeof to, "signal: fan level_db: %.2f", -25.0 + (talker - 5.0 - fan));
+    std::snprintf(to, sizeof to, "signal: fan role: noise level_db: %.2f", -25.0 + (talker - 5.0 - fan));
     text.replace(text.find(from), from.size(), to);
     simulate();
   }
@@ -170,7 +171,7 @@ TEST(Recognise, TwoTalkersAtOnce) {
   EXPECT_GE(r.dry.percent(), 80.0) << "the recogniser itself";
   // Measured (docs/ACCURACY.md "Separated streams"); the bound leaves a margin below the measured figure.
   EXPECT_GE(r.separated.percent(), r.mic.percent() + 30.0);
-  std::filesystem::remove_all(dir);
+  if (!HasFailure()) std::filesystem::remove_all(dir);
 }
 
 TEST(Recognise, TalkerNextToFan) {
@@ -188,7 +189,7 @@ TEST(Recognise, TalkerNextToFan) {
   }
   print("one talker, fan 5 dB below", r);
   EXPECT_GE(r.separated.percent(), r.mic.percent() + 30.0);
-  std::filesystem::remove_all(dir);
+  if (!HasFailure()) std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -7,17 +7,22 @@
 // Per bin k (from min_freq_hz to max_freq_hz; the others are zero), with x the num_channels spectra of the frame
 // and d the near-field steering vector of the track's position p (d_m = exp(-j w (|p - mic_m| - |p|) / c)):
 // - delay-and-sum (method ds, the reference): y = d^H x / M;
-// - MVDR (method mvdr, the default): y = w^H x, w = R^-1 d / (d^H R^-1 d), R = R_i + delta I with R_i the
-//   track's own running estimate of the interference-plus-noise cross-spectra: a recursive average of x x^H
-//   (time constant interference_s) where each frame is counted by 1 - presence(k) p_t(k), presence the noise
-//   reducer's decision (spectra::presence: 0 in noise-only bins) and p_t the share of this bin's output power
-//   that the track's own beam holds among every track's beam (so the average learns the other talkers and the
-//   stationary noise, not the target); delta = loading x trace(R_i) / M. A new track's R_i starts from the
-//   mixture's running cross-spectra.
-// - post-filter (post_filter): a Wiener gain G = xi / (1 + xi), at least min_gain, with the decision-directed
-//   a-priori SNR (Ephraim & Malah) against lambda = sum over the other tracks b of |w^H d_b|^2 |y_b|^2 (what their
-//   beams say leaks into this one now) + w^H N w (N: the stationary noise's cross-spectra, learnt where
-//   presence is 0).
+// - MVDR (method mvdr, the default): y = w^H x, w = R^-1 d / (d^H R^-1 d), with a model of what is not the
+//   target plus what was learnt of it: R = P (null_weight sum_b d_b d_b^H + diffuse_weight Gamma) + R_i + delta I.
+//   P is the mixture's mean power per microphone in bin k (its running cross-spectra, time constant
+//   interference_s); d_b the steering vectors of the other tracks (a null towards each one's direct path);
+//   Gamma_ij = sinc(w r_ij / c) the coherence of a diffuse field (the reverberation: superdirective at low
+//   frequencies, where the array is small against the wavelength); R_i the track's running estimate of the
+//   interference-plus-noise cross-spectra, a recursive average of x x^H where each frame is counted by
+//   1 - presence(k) s_t(k) (presence: the noise reducer's decision, 0 in noise-only bins; s_t the track's share
+//   below), so that a fan is learnt; delta = loading x trace(R_i) / M. A new track's R_i starts from the
+//   stationary noise's cross-spectra. Measured (docs/ACCURACY.md "Separated streams"): the diffuse term gives most
+//   of the gain, R_i little on scenes of a few seconds.
+// - post-filter (post_filter): G = max(min_gain, s_t G_n): s_t the track's share of the bin among the tracks,
+//   |y_t|^(2 beta) / sum_b |y_b|^(2 beta) (beta = dominance_power; the beams' outputs, or delay-and-sum's with
+//   share_from_beams off), times a Wiener gain G_n = xi / (1 + xi) against the stationary noise through the
+//   beam, w^H N w (N: the noise's cross-spectra, learnt where presence is 0), with the decision-directed a-priori
+//   SNR xi (Ephraim & Malah). With one track, s_t = 1.
 // Synthesis: inverse FFT of G y, times the synthesis window g(n) = h(n) / sum_j h(n + j H)^2 (h the analysis
 // Hann window, H the hop; the least-squares inverse of the STFT: unmodified spectra come back exactly, for any
 // hop up to the frame length), overlap-added. Steering moves are cross-faded by the overlap of the frames.
@@ -52,9 +57,12 @@ struct separate_options {
   double interference_s = 0.4;
   float loading = 0.02f;
   float min_gain = 0.1f;
-  float dominance_power = 4.0f;  ///< sharpness of the share of a bin between the tracks' directions
+  float dominance_power = 2.0f;  ///< sharpness of a track's share of a bin among the tracks (exponent of power)
+  bool share_from_beams = true;  ///< the shares from the tracks' own beam outputs (else from delay-and-sum's)
+  float null_weight = 10.0f;     ///< MVDR: the other tracks' direct paths in the model, x the mixture's power
+  float diffuse_weight = 1.0f;   ///< MVDR: a diffuse field in the model, x the mixture's power
   bool agc = true;
-  float target_rms = 0.1f;
+  float target_rms = 0.025f;  ///< -32 dBFS: pocketsphinx measured best at -29 to -34 dBFS, clipping at -19
   double agc_s = 3.0;
 };
 
@@ -115,7 +123,8 @@ class separator {
   float rate_ = 0;               // recursive-average rate per frame
   std::vector<std::unique_ptr<slot_state>> slots_;
   std::vector<separated_stream> out_;
-  std::vector<cfloat> chol_, solve_;  // scratch: m x m, m
+  std::vector<cfloat> chol_, solve_, model_;  // scratch: m x m, m, m x m
+  std::vector<float> diffuse_;                // nk x m x m: coherence of a diffuse field, sinc(w r_ij / c)
   inverse_real_fft ifft_;
 };
 
