@@ -133,6 +133,9 @@ int command_run(const run_args& a, const std::atomic<bool>& stop) {
 int command_simulate(const simulate_args& a) {
   const settings s = load_settings(a.config);
   const sim::scene sc = sim::load_scene(a.scene);
+  if (!sc.arrays.empty() && !a.images.empty())
+    throw input_error(diagnostic{a.scene, 0, 0, "--images", a.images,
+                                 "expected a scene without array_N{} blocks (--images renders one array)"});
   if (!sc.arrays.empty()) return command_simulate_arrays(a.config, sc, a.output, a.truth);
   sim::rendering r = sim::render(sc, s, !a.images.empty());
   const double gain = fit_full_scale(r.interleaved);

@@ -417,9 +417,9 @@ rendering render(const scene& sc, const settings& s, bool keep_images) {
       for (std::size_t m = 0; m < num_mics; ++m) own_power += static_cast<double>(own[m][n]) * own[m][n];
       ++own_count;
     }
-    const double mic_level_db = own_count > 0 && own_power > 0.0
-                                    ? 10.0 * std::log10(own_power / static_cast<double>(own_count * num_mics))
-                                    : -300.0;
+    const double mic_level_db =
+        own_count > 0 && own_power > 0.0 ? 10.0 * std::log10(own_power / static_cast<double>(own_count * num_mics))
+                                         : -300.0;
     if (src.noise && noise_sum.empty()) noise_sum.assign(num_mics, std::vector<float>(num_frames, 0.0f));
     auto& sum = src.noise ? noise_sum : clean;
     if (keep_images) {
@@ -455,17 +455,16 @@ rendering render(const scene& sc, const settings& s, bool keep_images) {
     }
     nlohmann::json active = nlohmann::json::array();
     for (const auto& [a, b] : em.active) active.push_back({rounded(a), rounded(b)});
-    (src.noise ? truth_noise : truth_sources)
-        .push_back({{"id", id},
-                    {"mic_level_db", rounded(mic_level_db)},
-                    {"signal", to_string(src.signal)},
-                    {"motion", to_string(src.motion)},
-                    {"level_db", src.level_db},
-                    {"start", rounded(src.start_s)},
-                    {"stop", rounded(src.stop_s < 0.0 ? sc.duration_s : std::min(src.stop_s, sc.duration_s))},
-                    {"positions", std::move(positions)},
-                    {"changes", std::move(changes)},
-                    {"active", std::move(active)}});
+    (src.noise ? truth_noise : truth_sources).push_back({{"id", id},
+                             {"mic_level_db", rounded(mic_level_db)},
+                             {"signal", to_string(src.signal)},
+                             {"motion", to_string(src.motion)},
+                             {"level_db", src.level_db},
+                             {"start", rounded(src.start_s)},
+                             {"stop", rounded(src.stop_s < 0.0 ? sc.duration_s : std::min(src.stop_s, sc.duration_s))},
+                             {"positions", std::move(positions)},
+                             {"changes", std::move(changes)},
+                             {"active", std::move(active)}});
   }
 
   // Sensor noise relative to the mean power of the summed sources at the microphones over the active parts.
