@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 // Allocation guard: this test binary replaces the global operator new/delete with counting ones, and checks that
 // the real-time paths allocate nothing after warm-up: JACK's callback body (capture_path::process, raw and
-// band-passed, through a full ring and its drops) and pipeline::process.
+// band-passed, through a full ring and its drops), pipeline::process and separator::process.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -13,6 +13,7 @@
 
 #include "earshot/filter/iir_bandpass.hpp"
 #include "earshot/pipeline/pipeline.hpp"
+#include "earshot/separate/separator.hpp"
 #include "support.hpp"
 #ifdef EARSHOT_HAVE_JACK
 #include "earshot/capture/jack_source.hpp"
@@ -164,4 +165,48 @@ TEST(rt, pipeline_with_noise_reduction_allocates_nothing_after_warm_up) {
   const earshot::frame_result r = frames_after_warm_up(s, allocated);
   EXPECT_EQ(allocated, 0);
   EXPECT_TRUE(std::isfinite(r.peak_energy));
+}
+
+// The separated streams (separate/separator.hpp): tracks that start (the pre-roll from the ring), continue, end
+// (the overlap-add tail) and start again, with MVDR and the post-filter, allocate nothing after construction.
+TEST(rt, separator_allocates_nothing) {
+  const earshot::settings s = earshot::test::config("roman.conf");
+  earshot::pipeline p(s);
+  earshot::separator sep(s);
+  const earshot::audio_frame f = earshot::test::point_source_frame(s, {1.0, 0.5, 0.2}, 3);
+  earshot::frame_result r;
+  earshot::track_set tracks;
+  auto set_tracks = [&](int count) {
+    tracks.count = count;
+    for (int i = 0; i < count; ++i) {
+      tracks.items[static_cast<std::size_t>(i)].id = i + 1;
+      tracks.items[static_cast<std::size_t>(i)].position =
+          earshot::located_point::at(i == 0 ? earshot::vec3{1.0, 0.5, 0.2} : earshot::vec3{-0.5, 1.0, 0.0});
+    }
+  };
+  for (int i = 0; i < 12; ++i) {  // fills the ring
+    p.process(f, r);
+    set_tracks(0);
+    sep.process(p.last_spectra(), tracks, static_cast<std::int64_t>(i) * s.hop_samples);
+  }
+  long started = 0, ended = 0;
+  bool finite = true;
+  allocation_guard g;
+  for (int i = 12; i < 40; ++i) {
+    p.process(f, r);
+    set_tracks(i < 20 ? 1 : i < 30 ? 2 : 1);
+    sep.process(p.last_spectra(), tracks, static_cast<std::int64_t>(i) * s.hop_samples);
+    for (int k = 0; k < sep.num_slots(); ++k) {
+      const earshot::separated_stream& st = sep.stream(k);
+      if (st.started) started += st.count;
+      if (st.ended) ended += st.count;
+      for (int j = 0; j < st.count; ++j) finite = finite && std::isfinite(st.samples[j]);
+    }
+  }
+  const long allocated = g.count();
+  EXPECT_EQ(allocated, 0);
+  EXPECT_TRUE(finite);
+  // Two starts, each with the pre-roll (10 frames) and its own frame; one end with the tail of a frame.
+  EXPECT_EQ(started, 2L * (sep.preroll_frames() + 1) * s.hop_samples);
+  EXPECT_EQ(ended, static_cast<long>(s.frame_samples - s.hop_samples));
 }
