@@ -85,6 +85,14 @@ std::unique_ptr<frame_sink> make_mqtt_sink(const run_args& a, const settings& s)
 #endif
 }
 
+std::unique_ptr<frame_sink> make_separate_sink(const run_args& a, const settings& s) {
+  if (a.separate_dir.empty()) return nullptr;
+  separate_options so;
+  so.method = a.separate_method == "ds" ? separate_method::ds : separate_method::mvdr;
+  so.post_filter = !a.separate_no_postfilter;
+  return std::make_unique<separate_sink>(s, a.separate_dir, a.separate_rate, so);
+}
+
 int command_run(const run_args& a, const std::atomic<bool>& stop) {
   const settings s = load_settings(a.config);
   if (a.print_config) {
@@ -104,14 +112,8 @@ int command_run(const run_args& a, const std::atomic<bool>& stop) {
   const std::unique_ptr<frame_sink> ros = ros_output(a, s);  // --ros
   if (ros) r.add_sink(*ros);
   if (mqtt) r.add_sink(*mqtt);
-  std::unique_ptr<separate_sink> separate;  // --separate DIR
-  if (!a.separate_dir.empty()) {
-    separate_options so;
-    so.method = a.separate_method == "ds" ? separate_method::ds : separate_method::mvdr;
-    so.post_filter = !a.separate_no_postfilter;
-    separate = std::make_unique<separate_sink>(s, a.separate_dir, a.separate_rate, so);
-    r.add_sink(*separate);
-  }
+  const std::unique_ptr<frame_sink> separate = make_separate_sink(a, s);  // --separate DIR
+  if (separate) r.add_sink(*separate);
   std::unique_ptr<net_server> server;  // --serve PORT
   std::unique_ptr<server_sink> serve;
   if (a.serve_port > 0) {

@@ -52,6 +52,10 @@ std::unique_ptr<frame_sink> ros_output(const run_args& a, const settings& s);
 /// reached. Made before the other sinks, so that a failed connection leaves no output file behind.
 std::unique_ptr<frame_sink> make_mqtt_sink(const run_args& a, const settings& s);
 
+/// --separate DIR: the separated streams' sink (run/separate_sink.hpp), or null without it. Throws input_error for
+/// a bad --separate-rate, runtime_failure when DIR cannot be made.
+std::unique_ptr<frame_sink> make_separate_sink(const run_args& a, const settings& s);
+
 int command_run(const run_args& a, const std::atomic<bool>& stop);
 int command_simulate(const simulate_args& a);
 int command_eval(const eval_args& a);

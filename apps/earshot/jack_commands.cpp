@@ -35,6 +35,8 @@ int command_run_jack(const run_args& a, const settings& s, const std::atomic<boo
   r.add_sink(out);
   if (ros) r.add_sink(*ros);
   if (mqtt) r.add_sink(*mqtt);
+  const std::unique_ptr<frame_sink> separate = make_separate_sink(a, s);  // --separate DIR: written at the end
+  if (separate) r.add_sink(*separate);
   std::unique_ptr<net_server> server;  // --serve PORT: served as a file run is
   std::unique_ptr<server_sink> serve;
   if (a.serve_port > 0) {

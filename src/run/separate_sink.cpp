@@ -27,7 +27,7 @@ separate_sink::separate_sink(const settings& s, std::string dir, double rate_hz,
       frame_samples_(s.frame_samples),
       sep_(s, with_band(o, rate_hz)) {
   if (!(rate_hz >= 8000.0 && rate_hz <= 192000.0))
-    throw input_error(diagnostic{"", 0, 0, "--separate-rate", std::to_string(rate_hz),
+    throw input_error(diagnostic{"", 0, 0, "--separate-rate", nlohmann::json(rate_hz).dump(),
                                  "expected a sample rate from 8000 to 192000 Hz"});
   std::error_code ec;
   std::filesystem::create_directories(dir_, ec);
