@@ -18,6 +18,7 @@ struct separator::slot_state {
   std::vector<float> gain;       // nk: post-filter gain
   std::vector<float> clean;      // nk: previous frame's |G y|^2 (decision-directed SNR)
   std::vector<float> share;      // nk: the track's share of the bin among the tracks' directions
+  std::vector<float> tail;       // nk: |y|^2 held and decaying as the room's reverberation does
   std::vector<cfloat> r;         // nk x m x m: interference-plus-noise cross-spectra
   std::vector<float> acc;        // n: overlap-add accumulator
   std::vector<float> out;        // this frame's output samples
@@ -111,6 +112,7 @@ separator::separator(const settings& s, const separate_options& o)
   ring_p_.assign(static_cast<std::size_t>(preroll_ + 1) * static_cast<std::size_t>(nk_), 0.0f);
   mix_r_.assign(static_cast<std::size_t>(nk_) * mm, cfloat{});
   noise_r_.assign(static_cast<std::size_t>(nk_) * mm, cfloat{});
+  tail_decay_ = static_cast<float>(std::pow(10.0, -6.0 * hop_ / (fs_ * std::max(o.tail_rt60_s, 1e-3))));
   rate_ = static_cast<float>(std::min(1.0, hop_ / (fs_ * std::max(o.interference_s, 1e-3))));
   for (int i = 0; i < max_tracks; ++i) {
     auto st = std::make_unique<slot_state>();
@@ -120,6 +122,7 @@ separator::separator(const settings& s, const separate_options& o)
     st->gain.assign(static_cast<std::size_t>(nk_), 1.0f);
     st->clean.assign(static_cast<std::size_t>(nk_), 0.0f);
     st->share.assign(static_cast<std::size_t>(nk_), 1.0f);
+    st->tail.assign(static_cast<std::size_t>(nk_), 0.0f);
     st->r.assign(static_cast<std::size_t>(nk_) * mm, cfloat{});
     st->acc.assign(static_cast<std::size_t>(n_), 0.0f);
     st->out.assign(static_cast<std::size_t>(preroll_ + 1) * hop_ + n_, 0.0f);
@@ -213,6 +216,25 @@ void separator::beam(slot_state& st, const cfloat* frame) noexcept {
 
 void separator::dominance(const cfloat* frame) noexcept {
   const float beta = opt_.dominance_power;
+  if (opt_.share_from_beams) {
+    // A track's share against the others' beams now, or their reverberant tails (what their recent power leaves,
+    // decaying as the room does) where those are larger.
+    for (int k = 0; k < nk_; ++k) {
+      const auto kk = static_cast<std::size_t>(k);
+      for (auto& a : slots_) {
+        if (!a->used) continue;
+        const float own = std::pow(std::norm(a->y[kk]) + 1e-30f, beta);
+        float others = 0;
+        for (const auto& b : slots_)
+          if (b->used && b.get() != a.get())
+            others += std::pow(std::max(std::norm(b->y[kk]), opt_.tail_weight * b->tail[kk]) + 1e-30f, beta);
+        a->share[kk] = own / (own + others);
+      }
+      for (auto& b : slots_)
+        if (b->used) b->tail[kk] = std::max(std::norm(b->y[kk]), tail_decay_ * b->tail[kk]);
+    }
+    return;
+  }
   for (int k = 0; k < nk_; ++k) {
     float own = 0;
     for (int i = 0; i < m_; ++i) own += std::norm(frame[static_cast<std::size_t>(i) * nk_ + k]);
@@ -220,15 +242,10 @@ void separator::dominance(const cfloat* frame) noexcept {
     float sum = 0;
     for (auto& sp : slots_) {
       if (!sp->used) continue;
-      float v;
-      if (opt_.share_from_beams) {
-        v = std::pow(std::norm(sp->y[static_cast<std::size_t>(k)]) * norm_x, beta) + 1e-30f;
-      } else {
-        const cfloat* d = sp->d.data() + static_cast<std::size_t>(k) * m_;
-        cfloat y{};
-        for (int i = 0; i < m_; ++i) y += std::conj(d[i]) * frame[static_cast<std::size_t>(i) * nk_ + k];
-        v = std::pow(std::min(1.0f, std::norm(y) * norm_x), beta) + 1e-20f;
-      }
+      const cfloat* d = sp->d.data() + static_cast<std::size_t>(k) * m_;
+      cfloat y{};
+      for (int i = 0; i < m_; ++i) y += std::conj(d[i]) * frame[static_cast<std::size_t>(i) * nk_ + k];
+      const float v = std::pow(std::min(1.0f, std::norm(y) * norm_x), beta) + 1e-20f;
       sp->share[static_cast<std::size_t>(k)] = v;
       sum += v;
     }
@@ -393,6 +410,7 @@ void separator::process(const spectra& x, const track_set& tracks, std::int64_t 
     std::copy(noise_r_.begin(), noise_r_.end(), st.r.begin());
     std::fill(st.acc.begin(), st.acc.end(), 0.0f);
     std::fill(st.clean.begin(), st.clean.end(), 0.0f);
+    std::fill(st.tail.begin(), st.tail.end(), 0.0f);
     st.agc_level = 0;
     st.agc_gain = 1.0f;
     st.agc_hops = 0;

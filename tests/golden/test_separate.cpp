@@ -154,9 +154,9 @@ void report_and_check(const char* label, const separate_options& o, double min_g
   EXPECT_GE(sum / count, min_mean_gain_db);
 }
 
-// Measured 5.8-11.3 dB per talker, 8.7 dB on average (docs/ACCURACY.md "Separated streams"): the issue's
-// target of 12 dB is not reached yet; the bounds guard the measured level with a margin.
-TEST(Separate, TwoTalkersSirMvdr) { report_and_check("mvdr+postfilter", separate_options{}, 5.0, 8.0); }
+// Measured 6.5-17.2 dB per talker, 11.0 dB on average (docs/ACCURACY.md "Separated streams"): the issue's
+// target of 12 dB is reached by 4 of the 12 talkers, not on average; the bounds guard the measured level.
+TEST(Separate, TwoTalkersSirMvdr) { report_and_check("mvdr+postfilter", separate_options{}, 5.5, 10.0); }
 
 TEST(Separate, TwoTalkersSirDelayAndSum) {
   separate_options o;

@@ -175,7 +175,7 @@ TEST(Recognise, TwoTalkersAtOnce) {
   }
   print("two talkers at once", r);
   EXPECT_GE(r.dry.percent(), 80.0) << "the recogniser itself";
-  // Measured (docs/ACCURACY.md "Separated streams"): dry 83-92 %, image 58 %, one mic 0 %, separated 50 %.
+  // Measured (docs/ACCURACY.md "Separated streams"): dry 83-92 %, image 58 %, one mic 0 %, separated 58 %.
   EXPECT_GE(r.separated.percent(), r.mic.percent() + 30.0);
   EXPECT_GE(r.separated.percent(), r.image.percent() - 25.0);
   if (!HasFailure()) std::filesystem::remove_all(dir);
@@ -197,7 +197,7 @@ TEST(Recognise, TalkerNextToFan) {
     if (HasFatalFailure()) return;
   }
   print("one talker, fan 5 dB below", r);
-  // Measured: dry 100 %, image 40 %, one mic 0 % (20 % in one run of three), separated 40 %.
+  // Measured: dry 80-100 %, image 40-60 %, one mic 0-20 %, separated 40-80 %.
   EXPECT_GE(r.separated.percent(), r.mic.percent() + 10.0);
   EXPECT_GE(r.separated.percent(), r.image.percent() - 20.0);
   if (!HasFailure()) std::filesystem::remove_all(dir);

@@ -19,10 +19,13 @@
 //   stationary noise's cross-spectra. Measured (docs/ACCURACY.md "Separated streams"): the diffuse term gives most
 //   of the gain, R_i little on scenes of a few seconds.
 // - post-filter (post_filter): G = max(min_gain, s_t G_n): s_t the track's share of the bin among the tracks,
-//   |y_t|^(2 beta) / sum_b |y_b|^(2 beta) (beta = dominance_power; the beams' outputs, or delay-and-sum's with
-//   share_from_beams off), times a Wiener gain G_n = xi / (1 + xi) against the stationary noise through the
-//   beam, w^H N w (N: the noise's cross-spectra, learnt where presence is 0), with the decision-directed a-priori
-//   SNR xi (Ephraim & Malah). With one track, s_t = 1.
+//   p_t^beta / (p_t^beta + sum_b max(p_b, tail_weight q_b)^beta), p = |y|^2 the beams' outputs (beta =
+//   dominance_power), q_b = max(p_b, gamma q_b') what the other track's beam held, decaying by 60 dB in
+//   tail_rt60_s (gamma per hop): the other talker's reverberation goes on after its direct sound, from every
+//   direction, so its recent power counts against this track's share too; with share_from_beams off, the shares
+//   of delay-and-sum's normalised powers instead. G_n = xi / (1 + xi) is a Wiener gain against the stationary
+//   noise through the beam, w^H N w (N: the noise's cross-spectra, learnt where presence is 0), with the
+//   decision-directed a-priori SNR xi (Ephraim & Malah). With one track, s_t = 1.
 // Synthesis: inverse FFT of G y, times the synthesis window g(n) = h(n) / sum_j h(n + j H)^2 (h the analysis
 // Hann window, H the hop; the least-squares inverse of the STFT: unmodified spectra come back exactly, for any
 // hop up to the frame length), overlap-added. Steering moves are cross-faded by the overlap of the frames.
@@ -59,6 +62,8 @@ struct separate_options {
   float min_gain = 0.1f;
   float dominance_power = 2.0f;  ///< sharpness of a track's share of a bin among the tracks (exponent of power)
   bool share_from_beams = true;  ///< the shares from the tracks' own beam outputs (else from delay-and-sum's)
+  float tail_weight = 3.0f;      ///< the others' reverberant tails in the share, x their held power
+  double tail_rt60_s = 0.5;      ///< ... decaying by 60 dB in this time
   float null_weight = 10.0f;     ///< MVDR: the other tracks' direct paths in the model, x the mixture's power
   float diffuse_weight = 1.0f;   ///< MVDR: a diffuse field in the model, x the mixture's power
   bool agc = true;
@@ -121,6 +126,7 @@ class separator {
   std::vector<cfloat> mix_r_;    // nk x m x m: the mixture's running cross-spectra
   std::vector<cfloat> noise_r_;  // nk x m x m: the stationary noise's (presence 0)
   float rate_ = 0;               // recursive-average rate per frame
+  float tail_decay_ = 0;         // per-hop power decay of the held tails
   std::vector<std::unique_ptr<slot_state>> slots_;
   std::vector<separated_stream> out_;
   std::vector<cfloat> chol_, solve_, model_;  // scratch: m x m, m, m x m
