@@ -21,9 +21,14 @@ struct run_args {
   // --ros (docs/ros.md)
   bool ros = false;
   std::string ros_namespace, ros_frame_id = "earshot";  ///< namespace empty: /earshot/<array.name>
+  // --separate DIR (docs/contracts.md "Separated streams")
+  std::string separate_dir, separate_method = "mvdr";
+  double separate_rate = 16000.0;
+  bool separate_no_postfilter = false;
 };
 struct simulate_args {
   std::string config, scene, output, truth;
+  std::string images;  ///< --images DIR: each source's own image, DIR/image_<id>.wav
 };
 struct eval_args {
   std::string truth, estimates;
@@ -46,6 +51,10 @@ std::unique_ptr<frame_sink> ros_output(const run_args& a, const settings& s);
 /// input_error for a malformed URL or prefix or a build without MQTT, runtime_failure when the broker cannot be
 /// reached. Made before the other sinks, so that a failed connection leaves no output file behind.
 std::unique_ptr<frame_sink> make_mqtt_sink(const run_args& a, const settings& s);
+
+/// --separate DIR: the separated streams' sink (run/separate_sink.hpp), or null without it. Throws input_error for
+/// a bad --separate-rate, runtime_failure when DIR cannot be made.
+std::unique_ptr<frame_sink> make_separate_sink(const run_args& a, const settings& s);
 
 int command_run(const run_args& a, const std::atomic<bool>& stop);
 int command_simulate(const simulate_args& a);
