@@ -5,7 +5,7 @@
 # from input to output line goes downward through each folder once. Exit 1 with each offending include.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
-order=(core config dsp filter capture beam detect reduce track pipeline io ros run fuse sim eval)
+order=(core config dsp filter capture beam detect reduce track speech pipeline io ros run fuse sim eval)
 rank() {
   local i
   for i in "${!order[@]}"; do [ "${order[$i]}" = "$1" ] && { echo "$i"; return; }; done

@@ -79,3 +79,9 @@ endif()
 # The folders' include graph: each folder includes only folders below it (scripts/check_layers.sh).
 add_test(NAME structure.layers COMMAND ${PROJECT_SOURCE_DIR}/scripts/check_layers.sh)
 set_tests_properties(structure.layers PROPERTIES LABELS unit)
+
+# The speech classifier's fitting tool (tests/tools/fit_speech.cpp; scripts/fit_speech.sh runs it, `make test`
+# does not): writes src/speech/speech_weights.hpp.
+add_executable(fit_speech tools/fit_speech.cpp)
+target_compile_options(fit_speech PRIVATE ${EARSHOT_WARNINGS})
+target_link_libraries(fit_speech PRIVATE earshot_core)

@@ -103,22 +103,30 @@ nlohmann::json frame_json(const frame_result& r, const sector_mapper* maps, cons
     jt["vy"] = round_to(t.velocity_m_s.y, 1e-3);
     jt["vz"] = round_to(t.velocity_m_s.z, 1e-3);
     jt["activity"] = round_to(t.activity, 1e-3);
+    jt["speech"] = round_to(t.speech, 1e-3);
     tracks.push_back(std::move(jt));
   }
   j["tracks"] = std::move(tracks);
   if (r.padded) j["padded"] = true;
   if (r.gap) j["gap"] = true;
   if (maps) {
+    std::vector<float> cell_speech(maps->values().size());
+    sector_speech(*maps, r.tracks, cell_speech.data());
     nlohmann::json layers = nlohmann::json::array();
     for (int l = 0; l < maps->num_layers(); ++l) {
-      nlohmann::json sectors = nlohmann::json::array();
+      nlohmann::json sectors = nlohmann::json::array(), speech = nlohmann::json::array();
       for (int s = 0; s < maps->num_sectors(); ++s) {
-        nlohmann::json fields = nlohmann::json::array();
-        for (int f = 0; f < maps->num_fields(); ++f)
+        nlohmann::json fields = nlohmann::json::array(), speech_fields = nlohmann::json::array();
+        for (int f = 0; f < maps->num_fields(); ++f) {
           fields.push_back(round_to(maps->values()[maps->cell_index(l, s, f)], 1e-4));
+          speech_fields.push_back(round_to(cell_speech[maps->cell_index(l, s, f)], 1e-3));
+        }
         sectors.push_back(std::move(fields));
+        speech.push_back(std::move(speech_fields));
       }
-      layers.push_back({{"height", maps->heights()[static_cast<std::size_t>(l)]}, {"values", std::move(sectors)}});
+      layers.push_back({{"height", maps->heights()[static_cast<std::size_t>(l)]},
+                        {"values", std::move(sectors)},
+                        {"speech", std::move(speech)}});
     }
     j["sector_maps"] = std::move(layers);
   }

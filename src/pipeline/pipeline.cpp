@@ -27,6 +27,8 @@ const char* stage_name(stage s) noexcept {
       return "potential";
     case stage::track:
       return "track";
+    case stage::speech:
+      return "speech";
     case stage::count:
       break;
   }
@@ -49,6 +51,7 @@ pipeline::pipeline(const settings& s)
       sectors_(s, grid_),
       potential_(s, grid_),
       tracker_(s),
+      speech_(s),
       spectra_(s.num_channels, s.frame_samples / 2 + 1),
       map_(grid_.num_points()) {
   if (s.domain == beam_domain::time)
@@ -103,7 +106,8 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   vec3 est;
   const vec3 strongest = grid_.points()[pk.index];
   if (freq != nullptr)
-    average_.process(freq->frame_rows(), freq->frame_scale(), freq->search(), strongest, out.activity, out.has_estimate, est);
+    average_.process(freq->frame_rows(), freq->frame_scale(), freq->search(), strongest, out.activity, out.has_estimate,
+                     est);
   else
     average_.process(map_, strongest, out.activity, out.has_estimate, est);
   lap(stage::average);
@@ -118,6 +122,8 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
     lap(stage::potential);
     tracker_.process(out.potential, out.tracks);
     lap(stage::track);
+    speech_.process(spectra_, tdoa_.model(), out.tracks);
+    lap(stage::speech);
   } else {
     out.potential.count = 0;
     out.tracks.count = 0;

@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: MIT
 // The one explicit pipeline (docs/architecture.md "Stages"): for one analysis frame,
 // stft -> band filter -> SRP (frequency or time domain) -> peak -> activity -> two-step average -> sector maps
-// -> potential sources -> tracker (track/potential.hpp, track/tracker.hpp; when tracker.enabled).
+// -> potential sources -> tracker (track/potential.hpp, track/tracker.hpp; when tracker.enabled) -> speech
+// probability of each track (speech/speech.hpp).
 // Deterministic; times each stage. process() is noexcept and allocation-free after construction (real-time
 // safe apart from the time-domain beamformer's cost).
 #pragma once
@@ -23,6 +24,7 @@
 #include "earshot/filter/band_pass.hpp"
 #include "earshot/reduce/sector_maps.hpp"
 #include "earshot/reduce/two_step_average.hpp"
+#include "earshot/speech/speech.hpp"
 #include "earshot/track/tracker.hpp"
 
 namespace earshot {
@@ -45,7 +47,20 @@ struct frame_result {
   track_set tracks;         ///< confirmed tracked sources, in order of id (empty when the tracker is off)
 };
 
-enum class stage { stft, filter, beamformer, peak, refine, activity, average, sector_maps, potential, track, count };
+enum class stage {
+  stft,
+  filter,
+  beamformer,
+  peak,
+  refine,
+  activity,
+  average,
+  sector_maps,
+  potential,
+  track,
+  speech,
+  count
+};
 const char* stage_name(stage s) noexcept;
 
 class pipeline {
@@ -93,6 +108,7 @@ class pipeline {
   mutable sector_mapper sectors_;
   potential_finder potential_;
   tracker tracker_;
+  speech_estimator speech_;
   spectra spectra_;
   mutable energy_map map_;
   mutable bool maps_on_ = false;       // the map and the sector maps are computed every frame

@@ -81,6 +81,7 @@ struct track {
   float activity = 0.0f;   ///< P(A_j | O^t): the source is sounding now
   float existence = 0.0f;  ///< P(E_j | O^t)
   float observed = 0.0f;   ///< P_j: probability that one of this frame's potential sources is this one
+  float speech = 0.0f;     ///< probability that the source is a person talking (set by speech/speech.hpp)
 };
 
 struct track_set {
