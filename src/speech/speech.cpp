@@ -19,6 +19,7 @@ constexpr float onset_db = 4.0f;       // rise of the total energy over one hop 
 constexpr float pause_db = 20.0f;      // frames this far below the window's loudest count as pauses
 
 float db(double x) noexcept { return static_cast<float>(10.0 * std::log10(x + tiny)); }
+float sigmoid(float z) noexcept { return 1.0f / (1.0f + std::exp(-z)); }
 }  // namespace
 
 void steer_power(const cfloat* bins, int num_channels, int k_begin, int k_end, int frame_samples,
@@ -248,7 +249,7 @@ void speech_features::compute(float* f) const noexcept {
   f[12] = static_cast<float>(sd(c_sum, c_sum2, n));
 }
 
-float speech_probability(const float* features) noexcept {
+float speech_logit(const float* features) noexcept {
   namespace w = speech_weights;
   static_assert(static_cast<int>(w::num_features) == speech_num_features);
   std::array<double, w::num_features> x{};
@@ -262,19 +263,21 @@ float speech_probability(const float* features) noexcept {
     for (std::size_t i = 0; i < x.size(); ++i) a += w::hidden_weight[j * x.size() + i] * x[i];
     z += w::weight[j] * std::tanh(a);
   }
-  const float p = static_cast<float>(1.0 / (1.0 + std::exp(-std::clamp(z, -50.0, 50.0))));
-  return std::isfinite(p) ? p : 0.0f;
+  return std::isfinite(z) ? static_cast<float>(std::clamp(z, -30.0, 30.0)) : -30.0f;
 }
+
+float speech_probability(const float* features) noexcept { return sigmoid(speech_logit(features)); }
 
 speech_estimator::speech_estimator(const settings& s) : num_channels_(s.num_channels), frame_samples_(s.frame_samples) {
   const speech_features proto(s.sample_rate_hz, s.frame_samples, s.hop_samples);
   k_begin_ = proto.bin_begin();
   k_end_ = proto.bin_end();
   capacity_ = proto.capacity();
-  slots_.assign(static_cast<std::size_t>(max_tracks), slot{0, false, proto});
+  slots_.assign(static_cast<std::size_t>(max_tracks), slot{0, false, 0.0f, proto});
   const auto width = static_cast<std::size_t>(k_end_ - k_begin_);
   past_.assign(static_cast<std::size_t>(capacity_) * static_cast<std::size_t>(num_channels_) * width, cfloat{});
   power_.resize(width);
+  smoothing_ = static_cast<float>(1.0 - std::exp(-s.hop_ms / 1000.0 / speech_smoothing_s));
 }
 
 void speech_estimator::process(const spectra& in, const delay_model& model, track_set& tracks) noexcept {
@@ -322,7 +325,9 @@ void speech_estimator::process(const spectra& in, const delay_model& model, trac
       mine->features.push(power_.data());
     }
     mine->features.compute(f_.data());
-    tr.speech = speech_probability(f_.data());
+    const float z = speech_logit(f_.data());
+    mine->logit = is_new ? z : mine->logit + smoothing_ * (z - mine->logit);
+    tr.speech = sigmoid(mine->logit);
   }
   for (slot& s : slots_)
     if (!s.seen) s.id = 0;  // the track is gone: its id, if it comes back, starts afresh

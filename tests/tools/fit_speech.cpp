@@ -76,30 +76,31 @@ int main(int argc, char** argv) {
         for (float x : ff.f[ff.f.size() / 2]) std::cerr << " " << x;
       std::cerr << "\n";
     }
-  // Mixtures: each talker with another class 0 to 6 dB below it, steered at the talker (speech) and at the other
-  // source (not speech: its track hears the talker's leak).
+  // Mixtures: each talker twice with another class 0, 3 or 6 dB below it, steered at the talker (speech) and at the
+  // other source (not speech: its track hears the talker's leak).
   std::vector<std::size_t> others;
   for (std::size_t e = 0; e < ex.size(); ++e)
     if (ex[e].k != sd::kind::speech && ex[e].k != sd::kind::slam) others.push_back(e);
   int mix = 0;
-  for (std::size_t e = 0; e < ex.size(); ++e) {
-    if (ex[e].k != sd::kind::speech) continue;
+  for (std::size_t e = 0; e < 2 * ex.size(); ++e) {  // two mixtures per talker
+    if (ex[e % ex.size()].k != sd::kind::speech) continue;
     const sd::example& o = ex[others[static_cast<std::size_t>(mix) % others.size()]];
     const double level = -6.0 * (mix % 3) / 2.0;
-    const sim::scene sc = sd::mixture_for(ex[e], o, sd::set::fit, 1 + mix % 3, fs, tmp, level);
+    const sim::scene sc = sd::mixture_for(ex[e % ex.size()], o, sd::set::fit, 1 + mix % 3, fs, tmp, level);
     ++mix;
     const sim::rendering r = sim::render(sc, s);
     for (int which = 0; which < 2; ++which) {
       const sd::frame_features ff =
           sd::features_of(r, s, sc.sources[static_cast<std::size_t>(which)].positions[0].position_m,
-                          which == 0 ? ex[e].signal : o.signal);
+                          which == 0 ? ex[e % ex.size()].signal : o.signal);
       for (const auto& f : ff.f) {
         xs.push_back(f);
         label.push_back(which == 0 ? 1 : 0);
         cls.push_back(which == 0 ? 0 : static_cast<int>(o.k));
       }
-      std::cerr << "fit_speech: mixture " << ex[e].label << " + " << o.label << " at " << level << " dB, steered at "
-                << (which == 0 ? "the talker" : "the other") << ": " << ff.f.size() << " frames\n";
+      std::cerr << "fit_speech: mixture " << ex[e % ex.size()].label << " + " << o.label << " at " << level
+                << " dB, steered at " << (which == 0 ? "the talker" : "the other") << ": " << ff.f.size()
+                << " frames\n";
     }
     for (const auto& src : sc.sources) std::filesystem::remove(src.file);
   }

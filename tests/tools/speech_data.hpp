@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <numbers>
 #include <random>
 #include <stdexcept>
@@ -19,6 +20,7 @@
 
 #include "earshot/config/settings.hpp"
 #include "earshot/dsp/stft.hpp"
+#include "earshot/pipeline/pipeline.hpp"
 #include "earshot/sim/scene.hpp"
 #include "earshot/speech/speech.hpp"
 
@@ -343,6 +345,51 @@ inline double auc(const std::vector<float>& pos, const std::vector<float>& neg) 
     a += static_cast<double>(lo - n.begin()) + 0.5 * static_cast<double>(hi - lo);
   }
   return a / (static_cast<double>(pos.size()) * static_cast<double>(n.size()));
+}
+
+/// Every frame's pipeline result for a rendering.
+inline std::vector<frame_result> run_pipeline(const sim::rendering& r, const settings& s) {
+  pipeline p(s);
+  std::vector<frame_result> out;
+  audio_frame fr(r.num_channels, s.frame_samples);
+  const std::size_t frames = r.interleaved.size() / static_cast<std::size_t>(r.num_channels);
+  std::int64_t index = 0;
+  for (std::size_t start = 0; start + static_cast<std::size_t>(s.frame_samples) <= frames;
+       start += static_cast<std::size_t>(s.hop_samples)) {
+    for (int c = 0; c < r.num_channels; ++c)
+      for (int i = 0; i < s.frame_samples; ++i)
+        fr.channel(c)[i] = r.interleaved[(start + static_cast<std::size_t>(i)) * r.num_channels + c];
+    fr.index = index++;
+    fr.first_sample = static_cast<std::int64_t>(start);
+    frame_result res;
+    p.process(fr, res);
+    out.push_back(res);
+  }
+  return out;
+}
+
+/// Mean speech over each track id's life, with its mean direction's angle to `target`.
+struct track_life {
+  double speech_sum = 0;
+  int frames = 0;
+  vec3 dir_sum;
+  double mean() const { return frames ? speech_sum / frames : 0; }
+};
+inline std::map<std::int64_t, track_life> lives(const std::vector<frame_result>& rs) {
+  std::map<std::int64_t, track_life> m;
+  for (const frame_result& r : rs)
+    for (int i = 0; i < r.tracks.count; ++i) {
+      const track& t = r.tracks.items[static_cast<std::size_t>(i)];
+      track_life& l = m[t.id];
+      l.speech_sum += t.speech;
+      ++l.frames;
+      l.dir_sum = l.dir_sum + t.position.position * (1.0 / std::max(1e-9, t.position.distance_m));
+    }
+  return m;
+}
+inline double angle_deg(vec3 a, vec3 b) {
+  const double c = dot(a, b) / std::max(1e-12, norm(a) * norm(b));
+  return std::acos(std::clamp(c, -1.0, 1.0)) * 180.0 / std::numbers::pi;
 }
 
 }  // namespace earshot::speech_data

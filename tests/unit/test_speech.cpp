@@ -24,51 +24,6 @@ std::string tmp_dir() {
   return d;
 }
 
-/// Every frame's pipeline result for a rendering.
-std::vector<frame_result> run_pipeline(const sim::rendering& r, const settings& s) {
-  pipeline p(s);
-  std::vector<frame_result> out;
-  audio_frame fr(r.num_channels, s.frame_samples);
-  const std::size_t frames = r.interleaved.size() / static_cast<std::size_t>(r.num_channels);
-  std::int64_t index = 0;
-  for (std::size_t start = 0; start + static_cast<std::size_t>(s.frame_samples) <= frames;
-       start += static_cast<std::size_t>(s.hop_samples)) {
-    for (int c = 0; c < r.num_channels; ++c)
-      for (int i = 0; i < s.frame_samples; ++i)
-        fr.channel(c)[i] = r.interleaved[(start + static_cast<std::size_t>(i)) * r.num_channels + c];
-    fr.index = index++;
-    fr.first_sample = static_cast<std::int64_t>(start);
-    frame_result res;
-    p.process(fr, res);
-    out.push_back(res);
-  }
-  return out;
-}
-
-/// Mean speech over each track id's life, with its mean direction's angle to `target`.
-struct track_life {
-  double speech_sum = 0;
-  int frames = 0;
-  vec3 dir_sum;
-  double mean() const { return frames ? speech_sum / frames : 0; }
-};
-std::map<std::int64_t, track_life> lives(const std::vector<frame_result>& rs) {
-  std::map<std::int64_t, track_life> m;
-  for (const frame_result& r : rs)
-    for (int i = 0; i < r.tracks.count; ++i) {
-      const track& t = r.tracks.items[static_cast<std::size_t>(i)];
-      track_life& l = m[t.id];
-      l.speech_sum += t.speech;
-      ++l.frames;
-      l.dir_sum = l.dir_sum + t.position.position * (1.0 / std::max(1e-9, t.position.distance_m));
-    }
-  return m;
-}
-double angle_deg(vec3 a, vec3 b) {
-  const double c = dot(a, b) / std::max(1e-12, norm(a) * norm(b));
-  return std::acos(std::clamp(c, -1.0, 1.0)) * 180.0 / std::numbers::pi;
-}
-
 }  // namespace
 
 TEST(Speech, SteeringFindsTheSourcePower) {
@@ -154,8 +109,8 @@ TEST(Speech, TrackLevelMeanIsCorrect) {
   for (std::size_t e = 0; e < ex.size(); ++e) {
     const int variant = static_cast<int>((e + 1) % 3);
     const sim::scene sc = sd::scene_for(ex[e], sd::set::eval, variant, s.sample_rate_hz, tmp);
-    const std::vector<frame_result> rs = run_pipeline(sim::render(sc, s), s);
-    for (const auto& [id, life] : lives(rs)) {
+    const std::vector<frame_result> rs = sd::run_pipeline(sim::render(sc, s), s);
+    for (const auto& [id, life] : sd::lives(rs)) {
       ++tracks;
       const bool ok = (life.mean() > 0.5) == (ex[e].k == sd::kind::speech);
       correct += ok ? 1 : 0;
@@ -169,54 +124,4 @@ TEST(Speech, TrackLevelMeanIsCorrect) {
   std::printf("track-level: %d of %d tracks correct (%.1f %%)\n", correct, tracks, 100.0 * share);
   ASSERT_GE(tracks, static_cast<int>(ex.size()));
   EXPECT_GE(share, 0.97);
-}
-
-namespace {
-/// A talker and another source at once (same level, 90 degrees apart) in the eval set's first room: the mean
-/// speech of the track nearest each source (within 25 degrees).
-std::pair<double, double> talker_and(sd::kind other) {
-  const settings s = test::config("roman.conf");
-  const std::string tmp = tmp_dir();
-  const double fs = s.sample_rate_hz;
-  std::vector<sd::example> ex = sd::examples(sd::set::eval, 1, 1, 6.0, fs, tmp);
-  const sd::example& talker = ex[0];
-  const sd::example& noise = ex[static_cast<std::size_t>(other)];
-  sim::scene sc = sd::scene_for(talker, sd::set::eval, 1, fs, tmp, 25.0);
-  sc.sources[0].positions[0].position_m = {1.4, 0.2, 0.1};
-  sim::source_spec b = sc.sources[0];
-  b.id = 2;
-  b.file = tmp + "/other.wav";
-  sim::write_audio(b.file, noise.signal, 1, fs);
-  b.positions[0].position_m = {-0.2, 1.4, 0.0};
-  sc.sources.push_back(b);
-  const std::vector<frame_result> rs = run_pipeline(sim::render(sc, s), s);
-  std::filesystem::remove_all(tmp);
-  double best_a = 180, best_b = 180, speech_a = -1, speech_b = -1;
-  for (const auto& [id, life] : lives(rs)) {
-    if (life.frames < 10) continue;
-    const double da = angle_deg(life.dir_sum, sc.sources[0].positions[0].position_m);
-    const double db = angle_deg(life.dir_sum, b.positions[0].position_m);
-    std::printf("track %lld: %d frames, %.1f deg from the talker, %.1f from the %s, mean speech %.3f\n",
-                static_cast<long long>(id), life.frames, da, db, sd::name(other), life.mean());
-    if (da < 25 && da < best_a) best_a = da, speech_a = life.mean();
-    if (db < 25 && db < best_b) best_b = db, speech_b = life.mean();
-  }
-  return {speech_a, speech_b};
-}
-}  // namespace
-
-TEST(Speech, TalkerNextToAFan) {
-  const auto [talker, fan] = talker_and(sd::kind::fan);
-  ASSERT_GE(talker, 0.0) << "no track at the talker";
-  ASSERT_GE(fan, 0.0) << "no track at the fan";
-  EXPECT_GE(talker, 0.8);
-  EXPECT_LE(fan, 0.2);
-}
-
-TEST(Speech, TalkerNextToMusic) {
-  const auto [talker, music] = talker_and(sd::kind::music);
-  ASSERT_GE(talker, 0.0) << "no track at the talker";
-  ASSERT_GE(music, 0.0) << "no track at the music";
-  EXPECT_GE(talker, 0.8);
-  EXPECT_LE(music, 0.2);
 }

@@ -26,8 +26,9 @@
 
 namespace earshot {
 
-inline constexpr double speech_history_s = 0.8;  ///< length of a track's feature window
-inline constexpr double speech_low_hz = 80.0;    ///< analysed band of the steered spectrum
+inline constexpr double speech_history_s = 0.8;    ///< length of a track's feature window
+inline constexpr double speech_smoothing_s = 0.5;  ///< time constant of a track's log-odds (recursive average)
+inline constexpr double speech_low_hz = 80.0;      ///< analysed band of the steered spectrum
 inline constexpr double speech_high_hz = 4000.0;
 inline constexpr int speech_bands = 8;          ///< log-spaced bands from 100 Hz to 4 kHz (envelopes, flux)
 inline constexpr int speech_num_features = 13;  ///< docs/speech.md "Features", in this order
@@ -78,7 +79,10 @@ class speech_features {
   std::vector<float> cos_, sin_;  // exp(-i 2 pi j / capacity) for the modulation spectrum
 };
 
-/// Logistic regression over standardised features: p = 1 / (1 + exp(-(b + sum_i w_i (f_i - mu_i) / s_i))).
+/// The classifier's log-odds of speech for a window's features (src/speech/speech_weights.hpp: a logistic
+/// regression over the standardised features x_i = (f_i - mu_i) / s_i plus a layer of tanh units), in [-30, 30].
+float speech_logit(const float* features) noexcept;
+/// 1 / (1 + exp(-speech_logit(features))).
 float speech_probability(const float* features) noexcept;
 
 /// Per-track speech probabilities for the pipeline.
@@ -94,8 +98,10 @@ class speech_estimator {
   struct slot {
     std::int64_t id = 0;  // 0: free
     bool seen = false;    // held by a track this frame
+    float logit = 0;      // the recursive average of the classifier's log-odds
     speech_features features;
   };
+  float smoothing_ = 1;
   int num_channels_, frame_samples_, k_begin_, k_end_, capacity_;
   std::vector<slot> slots_;
   std::vector<cfloat> past_;  // the last capacity_ frames' bins [k_begin, k_end) of every channel, a ring
