@@ -40,17 +40,20 @@ void steer_power(const cfloat* bins, int num_channels, int k_begin, int k_end, i
     for (int j = 0; j < kn; ++j) re[static_cast<std::size_t>(j)] = im[static_cast<std::size_t>(j)] = 0.0f;
     for (int j = 0; j < kn; ++j) sum_sq[static_cast<std::size_t>(j)] = 0.0f;
     for (int c = 0; c < num_channels; ++c) {
-      const double tau = d[static_cast<std::size_t>(c)] - d0;
-      const double w = 2.0 * std::numbers::pi * tau / frame_samples;
-      const std::complex<double> step(std::cos(w), std::sin(w));
-      std::complex<double> ph = std::polar(1.0, w * (k_begin + k0));
+      // The phasor at the block's first bin exactly, then advanced by a constant rotation (float, 64 steps).
+      const double w = 2.0 * std::numbers::pi * (d[static_cast<std::size_t>(c)] - d0) / frame_samples;
+      const cfloat step(static_cast<float>(std::cos(w)), static_cast<float>(std::sin(w)));
+      const double a0 = w * (k_begin + k0);
+      float pr = static_cast<float>(std::cos(a0)), pi = static_cast<float>(std::sin(a0));
       const cfloat* x = bins + static_cast<std::size_t>(c) * n + k0;
       for (int j = 0; j < kn; ++j) {
-        const std::complex<double> y = std::complex<double>(x[j]) * ph;
-        re[static_cast<std::size_t>(j)] += static_cast<float>(y.real());
-        im[static_cast<std::size_t>(j)] += static_cast<float>(y.imag());
-        sum_sq[static_cast<std::size_t>(j)] += std::norm(x[j]);
-        ph *= step;
+        const float xr = x[j].real(), xi = x[j].imag();
+        re[static_cast<std::size_t>(j)] += xr * pr - xi * pi;
+        im[static_cast<std::size_t>(j)] += xr * pi + xi * pr;
+        sum_sq[static_cast<std::size_t>(j)] += xr * xr + xi * xi;
+        const float t = pr * step.real() - pi * step.imag();
+        pi = pr * step.imag() + pi * step.real();
+        pr = t;
       }
     }
     for (int j = 0; j < kn; ++j) {
@@ -81,9 +84,26 @@ speech_features::speech_features(double sample_rate_hz, int frame_samples, int h
         std::min(n, std::max(band_edge_[static_cast<std::size_t>(b)], band_edge_[static_cast<std::size_t>(b - 1)] + 1));
   smooth_half_ = std::max(2, static_cast<int>(std::lround(envelope_hz / bin_hz_)));
   db_.resize(static_cast<std::size_t>(n));
+  for (int k = 0; k < n; ++k)
+    octave_.push_back(static_cast<float>(std::log2(std::max(1.0, (k_begin_ + k) * bin_hz_ / 100.0))));
   prefix_.resize(static_cast<std::size_t>(n) + 1);
   residual_.resize(static_cast<std::size_t>(n));
   for (float f = f0_low_hz; f <= f0_high_hz; f *= f0_step) f0s_.push_back(f);
+  tap_begin_.push_back(0);
+  for (float f0 : f0s_) {
+    int count = 0;
+    for (float h = 1; h * f0 <= harmonics_up_to_hz; h += 1) {
+      ++count;
+      for (const auto& [hz, sign] : {std::pair{h * f0, 1.0f}, std::pair{(h - 0.5f) * f0, -1.0f}}) {
+        const double x = hz / bin_hz_ - k_begin_;
+        const int i = static_cast<int>(std::floor(x));
+        if (i < 0 || i + 1 >= n) continue;  // outside the analysed band: counts as 0
+        taps_.push_back({i, static_cast<float>(x - i), sign});
+      }
+    }
+    harmonics_.push_back(count);
+    tap_begin_.push_back(static_cast<int>(taps_.size()));
+  }
   for (int i = 0; i < capacity_; ++i) {
     cos_.push_back(static_cast<float>(std::cos(2.0 * std::numbers::pi * i / capacity_)));
     sin_.push_back(static_cast<float>(std::sin(2.0 * std::numbers::pi * i / capacity_)));
@@ -102,9 +122,10 @@ void speech_features::analyse(const float* power, speech_frame& out) noexcept {
   for (int k = 0; k < n; ++k) {
     const double pk = power[k];
     total += pk;
-    log_sum += std::log(pk + tiny);
-    weighted += pk * std::log2(std::max(1.0, (k_begin_ + k) * bin_hz_ / 100.0));
-    db_[static_cast<std::size_t>(k)] = db(pk);
+    const float ln = std::log(static_cast<float>(pk) + tiny);
+    log_sum += ln;
+    weighted += pk * octave_[static_cast<std::size_t>(k)];
+    db_[static_cast<std::size_t>(k)] = ln * (10.0f / std::numbers::ln10_v<float>);
   }
   out.total_db = db(total);
   const double mean = total / n;
@@ -126,24 +147,19 @@ void speech_features::analyse(const float* power, speech_frame& out) noexcept {
     const float env = (prefix_[static_cast<std::size_t>(hi)] - prefix_[static_cast<std::size_t>(lo)]) / (hi - lo);
     residual_[static_cast<std::size_t>(k)] = std::clamp(db_[static_cast<std::size_t>(k)] - env, -30.0f, 30.0f);
   }
-  auto value = [&](double hz) noexcept {
-    const double x = hz / bin_hz_ - k_begin_;
-    const int i = static_cast<int>(std::floor(x));
-    if (i < 0 || i + 1 >= n) return 0.0f;
-    const float a = static_cast<float>(x - i);
-    return residual_[static_cast<std::size_t>(i)] * (1.0f - a) + residual_[static_cast<std::size_t>(i) + 1] * a;
-  };
+  // The sieve's taps (precomputed: bin and interpolation weight of every h f0 and (h - 1/2) f0).
   float best = -1e9f, best_f0 = 0;
-  for (float f0 : f0s_) {
-    float s = 0;
-    int count = 0;
-    for (float h = 1; h * f0 <= harmonics_up_to_hz; h += 1) {
-      s += value(h * f0) - value((h - 0.5f) * f0);
-      ++count;
+  const float* r = residual_.data();
+  for (std::size_t c = 0; c < f0s_.size(); ++c) {
+    float sum = 0;
+    for (int t = tap_begin_[c]; t < tap_begin_[c + 1]; ++t) {
+      const tap& tp = taps_[static_cast<std::size_t>(t)];
+      sum += tp.sign * (r[tp.bin] + tp.frac * (r[tp.bin + 1] - r[tp.bin]));
     }
-    if (count > 0 && s / count > best) {
-      best = s / count;
-      best_f0 = f0;
+    const float mean = harmonics_[c] > 0 ? sum / static_cast<float>(harmonics_[c]) : -1e9f;
+    if (mean > best) {
+      best = mean;
+      best_f0 = f0s_[c];
     }
   }
   out.harmonicity = std::max(0.0f, best);

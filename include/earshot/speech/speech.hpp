@@ -75,7 +75,15 @@ class speech_features {
   std::array<int, speech_bands + 1> band_edge_{};  // bin offsets from k_begin_
   int smooth_half_;                                // half-width of the envelope's moving average, bins
   std::vector<float> db_, prefix_, residual_;
+  std::vector<float> octave_;  // per bin: octaves above 100 Hz (for the centroid)
   std::vector<float> f0s_;
+  struct tap {
+    int bin;
+    float frac, sign;
+  };
+  std::vector<tap> taps_;         // the harmonic sieve's taps, f0 by f0
+  std::vector<int> tap_begin_;    // f0s_.size() + 1 offsets into taps_
+  std::vector<int> harmonics_;    // harmonics per f0
   std::vector<float> cos_, sin_;  // exp(-i 2 pi j / capacity) for the modulation spectrum
 };
 
