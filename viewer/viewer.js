@@ -46,6 +46,7 @@ resize();
 let config = null, spheres = [], colours = null, estimate_mesh = null;
 const track_objects = new Map();  // id -> {mesh, line, trail: []}
 const trail_length = 40;
+const talk_colour = new THREE.Color(0x33ff66);  // tracks whose source is talking
 const sector_canvases = [];
 const tmp = new THREE.Color();
 
@@ -101,10 +102,18 @@ function update_tracks(tracks) {
     if (!o) {
       const hue = (t.id * 0.27) % 1;
       const mat = new THREE.MeshBasicMaterial({ color: new THREE.Color().setHSL(hue, 0.6, 0.7) });
-      o = { mesh: new THREE.Mesh(new THREE.SphereGeometry(0.05, 12, 8), mat), trail: [],
+      o = { mesh: new THREE.Mesh(new THREE.SphereGeometry(0.05, 12, 8), mat), trail: [], talking: false,
+            base_colour: mat.color.clone(),
             line: new THREE.Line(new THREE.BufferGeometry(), new THREE.LineBasicMaterial({ color: mat.color })) };
       scene.add(o.mesh); scene.add(o.line);
       track_objects.set(t.id, o);
+    }
+    // A talking track (speech >= 0.5) is green and larger; the others keep their dim colour.
+    const talking = (t.speech ?? 0) >= 0.5;
+    if (o.talking !== talking) {
+      o.talking = talking;
+      o.mesh.material.color.copy(talking ? talk_colour : o.base_colour);
+      o.mesh.scale.setScalar(talking ? 1.8 : 1.0);
     }
     o.mesh.position.set(t.x, t.y, t.z);
     o.trail.push(new THREE.Vector3(t.x, t.y, t.z));
@@ -183,7 +192,9 @@ function on_frame(f) {
     `rate ${state.fps.toFixed(1)} frames/s  dropped ${state.dropped_frames}\n` +
     `peak  az ${f.peak.azimuth.toFixed(1)} el ${f.peak.elevation.toFixed(1)} d ${f.peak.distance.toFixed(2)} m\n` +
     (e ? `est.  az ${e.azimuth.toFixed(1)} el ${e.elevation.toFixed(1)} d ${e.distance.toFixed(2)} m\n` : 'est.  (averaging)\n') +
-    `tracks ${(f.tracks || []).length}`;
+    `tracks ${(f.tracks || []).length}` +
+    (f.tracks || []).map((t) => `\n  #${t.id} az ${t.azimuth.toFixed(0)} ` +
+      `${(t.speech ?? 0) >= 0.5 ? 'TALKING ' : ''}speech ${(t.speech ?? 0).toFixed(2)}`).join('');
 }
 
 async function start() {

@@ -23,7 +23,7 @@ void terminal_view_sink::frame(const frame_record& rec) {
   const frame_result& r = rec.result;
   const sector_mapper& m = rec.pipe.sectors();
   std::string s;
-  if (!first_) s += "\x1b[" + std::to_string(m.num_fields() + 3) + "F";
+  if (!first_) s += "\x1b[" + std::to_string(m.num_fields() + 4) + "F";
   first_ = false;
   char line[256];
   std::snprintf(line, sizeof line, "t=%6.2fs %-8s peak az %7.1f el %6.1f d %5.2f m", r.t_s,
@@ -35,6 +35,18 @@ void terminal_view_sink::frame(const frame_record& rec) {
   else
     std::snprintf(line, sizeof line, "estimate   (averaging)");
   s += std::string(line) + "\x1b[K\n";
+  // Tracks: a talking one (speech >= 0.5) in bold green with "talking", the others dim.
+  s += "tracks";
+  if (r.tracks.count == 0) s += " (none)";
+  for (int i = 0; i < r.tracks.count; ++i) {
+    const track& t = r.tracks.items[static_cast<std::size_t>(i)];
+    const bool talking = t.speech >= 0.5f;
+    std::snprintf(line, sizeof line, " %s#%lld az %.0f %s %.2f\x1b[0m", talking ? "\x1b[1;32m" : "\x1b[2m",
+                  static_cast<long long>(t.id), t.position.azimuth_deg, talking ? "talking, speech" : "speech",
+                  t.speech);
+    s += line;
+  }
+  s += "\x1b[K\n";
   s += "sector map, height 0 (columns: azimuth -180..180, rows: near..far)\x1b[K\n";
   const int half = m.num_sectors() / 2;
   for (int f = 0; f < m.num_fields(); ++f) {
