@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <map>
 
+#include "earshot/io/json_lines.hpp"
 #include "earshot/pipeline/pipeline.hpp"
 #include "support.hpp"
 #include "tools/speech_data.hpp"
@@ -124,4 +125,30 @@ TEST(Speech, TrackLevelMeanIsCorrect) {
   std::printf("track-level: %d of %d tracks correct (%.1f %%)\n", correct, tracks, 100.0 * share);
   ASSERT_GE(tracks, static_cast<int>(ex.size()));
   EXPECT_GE(share, 0.97);
+}
+
+/// The sector maps' speech array: the cell holding a track has the track's speech, every other cell 0.
+TEST(Speech, SectorCellsCarryTheirTracksSpeech) {
+  const settings s = test::config("roman.conf");
+  pipeline p(s);
+  p.keep_maps(true);
+  frame_result r;
+  const vec3 src = from_spherical_deg(60, 5, 1.5);
+  for (int f = 0; f < 8; ++f) p.process(test::point_source_frame(s, src, 200 + static_cast<std::uint64_t>(f), 30.0), r);
+  ASSERT_EQ(r.tracks.count, 1);
+  r.tracks.items[0].speech = 0.75f;  // as if it were a talker: the cell must carry it
+  const nlohmann::json j = frame_json(r, &p.sectors());
+  int layer = 0, sector = 0, field = 0;
+  p.sectors().cell_of(r.tracks.items[0].position.position, layer, sector, field);
+  int nonzero = 0;
+  for (int l = 0; l < p.sectors().num_layers(); ++l)
+    for (int sc = 0; sc < p.sectors().num_sectors(); ++sc)
+      for (int f = 0; f < p.sectors().num_fields(); ++f) {
+        const double v = j["sector_maps"][l]["speech"][sc][f].get<double>();
+        if (v != 0.0) ++nonzero;
+        if (l == layer && sc == sector && f == field) {
+          EXPECT_DOUBLE_EQ(v, 0.75);
+        }
+      }
+  EXPECT_EQ(nonzero, 1);
 }

@@ -543,9 +543,11 @@ TEST(pipeline_tracks, frame_lines_carry_the_tracks) {
   ASSERT_TRUE(j["tracks"].is_array());
   ASSERT_EQ(j["tracks"].size(), 1u);
   const auto& t = j["tracks"][0];
-  for (const char* key : {"id", "x", "y", "z", "azimuth", "elevation", "distance", "vx", "vy", "vz", "activity"})
+  for (const char* key :
+       {"id", "x", "y", "z", "azimuth", "elevation", "distance", "vx", "vy", "vz", "activity", "speech"})
     EXPECT_TRUE(t.contains(key)) << key;
   EXPECT_EQ(t["id"].get<int>(), 1);
+  EXPECT_LT(t["speech"].get<double>(), 0.2) << "white noise is not a talker";
   EXPECT_NEAR(t["azimuth"].get<double>(), -45.0, 2.0);
   EXPECT_GT(t["activity"].get<double>(), 0.9);
 
