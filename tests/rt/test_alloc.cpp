@@ -155,6 +155,7 @@ TEST(rt, pipeline_process_allocates_nothing_after_warm_up) {
   const earshot::frame_result r = frames_after_warm_up(earshot::test::config("roman.conf"), allocated);
   EXPECT_EQ(allocated, 0);
   EXPECT_TRUE(r.active);
+  EXPECT_EQ(r.tracks.count, 1) << "a track is held: the speech stage ran under the guard";
 }
 
 TEST(rt, pipeline_with_noise_reduction_allocates_nothing_after_warm_up) {
