@@ -120,6 +120,7 @@ function update_tracks(tracks) {
     if (o.trail.length > trail_length) o.trail.shift();
     o.line.geometry.setFromPoints(o.trail);
   }
+  state.talking_tracks = tracks.filter((t) => (t.speech ?? 0) >= 0.5).map((t) => t.id);  // drawn green (for tests)
   for (const [id, o] of track_objects) if (!seen.has(id)) { scene.remove(o.mesh); scene.remove(o.line); track_objects.delete(id); }
 }
 

@@ -4,13 +4,12 @@
 // reading the page's own state, a program client on /frames, and stalled and many clients against throughput.
 // Artefacts (screenshot, scenes, outputs) go to <build>/test-artifacts/viewer/.
 #include <arpa/inet.h>
+#include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <signal.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
-
-#include <gtest/gtest.h>
 
 #include <algorithm>
 #include <atomic>
@@ -20,12 +19,11 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "net_support.hpp"
 
@@ -37,7 +35,6 @@ using namespace std::chrono_literals;
 const std::string artifacts = fs::path(EARSHOT_BINARY).parent_path().string() + "/test-artifacts/viewer";
 const std::string source_dir = EARSHOT_SOURCE_DIR;
 using namespace net_test;
-
 
 // A simulated scene: one white-noise source at azimuth 60 (the centre of sector 6 of 36), elevation 0, 1.5 m.
 constexpr double source_azimuth_deg = 60.0;
@@ -138,9 +135,9 @@ TEST(viewer_browser, chromium_sees_the_source) {
   served_run run(scene_audio(30), artifacts + "/browser", true);
   ASSERT_TRUE(run.started()) << run.err_text();
   const std::string shot = artifacts + "/viewer.png", out = artifacts + "/browser_probe.json";
-  const std::string cmd = "node " + source_dir + "/tests/viewer/viewer_probe.mjs http://127.0.0.1:" +
-                          std::to_string(run.port()) + "/ " + shot + " 3 > " + out + " 2>" + artifacts +
-                          "/browser_probe.stderr";
+  const std::string cmd = "node " + source_dir +
+                          "/tests/viewer/viewer_probe.mjs http://127.0.0.1:" + std::to_string(run.port()) + "/ " +
+                          shot + " 3 > " + out + " 2>" + artifacts + "/browser_probe.stderr";
   const int rc = run_command(cmd);
   const std::string text = read_text(out);
   ASSERT_EQ(rc, 0) << cmd << "\n" << text << read_text(artifacts + "/browser_probe.stderr");
@@ -161,12 +158,21 @@ TEST(viewer_browser, chromium_sees_the_source) {
   // 20 +- 2). This bound only says the stream is paced live (not a replay at full speed, not stalled).
   EXPECT_GT(rate, 10.0) << "frames arrive at about the hop rate (50 ms)";
   EXPECT_LT(rate, 40.0) << "frames arrive at about the hop rate (50 ms)";
-  EXPECT_LT(angle_diff_deg(st["reddest_point_azimuth"].get<double>(), source_azimuth_deg), 10.0) << text.substr(0, 2000);
+  EXPECT_LT(angle_diff_deg(st["reddest_point_azimuth"].get<double>(), source_azimuth_deg), 10.0)
+      << text.substr(0, 2000);
   EXPECT_EQ(st["sector_max"]["sector"].get<int>(), source_sector) << st["sector_max"].dump();
   EXPECT_TRUE(st["errors"].empty()) << st["errors"].dump();
   for (const auto& e : r["console_errors"])  // the EventSource's reconnect after the run ended is expected
     EXPECT_NE(e.get<std::string>().find("ERR_CONNECTION_REFUSED"), std::string::npos) << e;
   EXPECT_FALSE(st["webgl"].is_null()) << "WebGL context";
+  // Talking tracks (speech >= 0.5) are the ones the page draws green.
+  ASSERT_TRUE(st["tracks"].is_array()) << st.dump().substr(0, 400);
+  std::vector<std::int64_t> talking;
+  for (const auto& t : st["tracks"]) {
+    ASSERT_TRUE(t.contains("speech")) << t.dump();
+    if (t["speech"].get<double>() >= 0.5) talking.push_back(t["id"].get<std::int64_t>());
+  }
+  EXPECT_EQ(st["talking_tracks"].get<std::vector<std::int64_t>>(), talking) << st["tracks"].dump();
   EXPECT_GT(fs::file_size(shot), 10000u) << "screenshot " << shot;
   EXPECT_EQ(run.wait_exit(), 0) << run.err_text();
 }
@@ -253,19 +259,20 @@ TEST(viewer_server, stalled_and_many_clients_do_not_slow_the_pipeline) {
     publish_max = std::max(publish_max, s.publish_max_ms);
   }
   for (int i = 0; i < pairs; ++i)
-    std::printf("pair %d: thread cpu ms/frame %.4f vs %.4f, publish cpu ms/frame %.4f vs %.4f, publish wall "
-                "ms/frame %.4f vs %.4f, realtime factor %.1f vs %.1f, waits %lld vs %lld\n",
-                i, base[i].cpu_ms, loaded[i].cpu_ms, base[i].publish_cpu_ms, loaded[i].publish_cpu_ms,
-                base[i].publish_ms, loaded[i].publish_ms, base[i].rtf, loaded[i].rtf,
-                static_cast<long long>(base[i].waits), static_cast<long long>(loaded[i].waits));
-  std::printf("pipeline thread CPU per frame: no client %.4f ms, stalled + 20 clients %.4f ms (ratio %.3f); "
-              "added by clients in the hook %.4f ms (%.1f%%); "
-              "realtime factor %.1f vs %.1f (ratio %.3f); waits while publishing %lld in %lld frames; "
-              "longest publish %.3f ms; net_dropped_frames %s\n",
-              cpu_base, cpu_loaded, cpu_loaded / cpu_base, extra_ms, 100.0 * extra_ms / cpu_base, rtf_base,
-              rtf_loaded, rtf_loaded / rtf_base,
-              static_cast<long long>(waits), static_cast<long long>(frames), publish_max,
-              loaded_stats["net_dropped_frames"].dump().c_str());
+    std::printf(
+        "pair %d: thread cpu ms/frame %.4f vs %.4f, publish cpu ms/frame %.4f vs %.4f, publish wall "
+        "ms/frame %.4f vs %.4f, realtime factor %.1f vs %.1f, waits %lld vs %lld\n",
+        i, base[i].cpu_ms, loaded[i].cpu_ms, base[i].publish_cpu_ms, loaded[i].publish_cpu_ms, base[i].publish_ms,
+        loaded[i].publish_ms, base[i].rtf, loaded[i].rtf, static_cast<long long>(base[i].waits),
+        static_cast<long long>(loaded[i].waits));
+  std::printf(
+      "pipeline thread CPU per frame: no client %.4f ms, stalled + 20 clients %.4f ms (ratio %.3f); "
+      "added by clients in the hook %.4f ms (%.1f%%); "
+      "realtime factor %.1f vs %.1f (ratio %.3f); waits while publishing %lld in %lld frames; "
+      "longest publish %.3f ms; net_dropped_frames %s\n",
+      cpu_base, cpu_loaded, cpu_loaded / cpu_base, extra_ms, 100.0 * extra_ms / cpu_base, rtf_base, rtf_loaded,
+      rtf_loaded / rtf_base, static_cast<long long>(waits), static_cast<long long>(frames), publish_max,
+      loaded_stats["net_dropped_frames"].dump().c_str());
   // The bound: within 10% of the run with no client, in the pipeline thread's own time per frame: the
   // work the clients add (measured in the hook, where it is done) ...
   EXPECT_LT(extra_ms, 0.10 * cpu_base) << "clients make the pipeline thread work more than 10% harder";
