@@ -44,14 +44,34 @@ bool exchange(const std::uint8_t* data, std::size_t size) {
   sockaddr_in from{};
   from.sin_family = AF_INET;
   from.sin_addr.s_addr = htonl(0x7F010001u + (next_source++ % 0xFFFEu));
+  // The local port is picked at connect() for the whole 4-tuple, not at bind() for the address alone: bind()
+  // with port 0 would need a port free of every socket on that address, TIME_WAIT ones included, and after
+  // about 1.27 million inputs none was (connect() then failed with 128,855 sockets in TIME_WAIT).
+  const int late_port = 1;
+  ::setsockopt(fd, IPPROTO_IP, IP_BIND_ADDRESS_NO_PORT, &late_port, sizeof late_port);
   if (::bind(fd, reinterpret_cast<sockaddr*>(&from), sizeof from) != 0) std::abort();
   sockaddr_in a{};
   a.sin_family = AF_INET;
   a.sin_port = htons(static_cast<std::uint16_t>(port));
   a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {  // the server is gone, or no port pair
-    std::fprintf(stderr, "fuzz_http: connect: %s\n", std::strerror(errno));
-    std::abort();
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+    // A signal (libFuzzer's own timers) interrupts a blocking connect() without stopping it: wait for it to end.
+    int err = errno;
+    if (err == EINTR) {
+      pollfd w{fd, POLLOUT, 0};
+      socklen_t len = sizeof err;
+      err = ETIMEDOUT;
+      for (int tries = 0; tries < 100; ++tries) {
+        const int r = ::poll(&w, 1, 8000);
+        if (r < 0 && errno == EINTR) continue;
+        if (r > 0) ::getsockopt(fd, SOL_SOCKET, SO_ERROR, &err, &len);
+        break;
+      }
+    }
+    if (err != 0) {  // the server is gone, or no port pair
+      std::fprintf(stderr, "fuzz_http: connect: %s\n", std::strerror(err));
+      std::abort();
+    }
   }
   for (std::size_t off = 0; off < size;) {
     const ssize_t n = ::send(fd, data + off, size - off, MSG_NOSIGNAL);
