@@ -145,10 +145,12 @@ mqtt_client::mqtt_client(const mqtt_url& url, const std::string& config_text, co
 mqtt_client::~mqtt_client() {
   if (mosq_ == nullptr) return;
   {
-    // The last lines (stats, end: QoS 1) acknowledged, unless the broker is gone or stalled.
+    // The last lines (stats, end: QoS 1) acknowledged, unless the broker is stalled. A broker that went away
+    // and is being reconnected to gets the same close_timeout_s to come back and take them (the network
+    // thread resends them on reconnection); one that is gone costs the run that time at its end, no more.
     std::unique_lock lock(mutex_);
     changed_.wait_for(lock, std::chrono::duration<double>(opt_.close_timeout_s),
-                      [this] { return pending_.empty() || !connected_ || stalled_; });
+                      [this] { return pending_.empty() || stalled_; });
     closing_ = true;
   }
   mosquitto_disconnect(mosq_);
