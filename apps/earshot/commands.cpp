@@ -85,8 +85,8 @@ std::unique_ptr<frame_sink> make_mqtt_sink(const run_args& a, const settings& s)
 #endif
 }
 
-std::unique_ptr<frame_sink> make_separate_sink(const run_args& a, const settings& s) {
-  if (a.separate_dir.empty()) return nullptr;
+std::unique_ptr<frame_sink> make_separate_sink(const run_args& a, const settings& s, bool live_ports) {
+  if (a.separate_dir.empty() && !live_ports) return nullptr;
   separate_options so;
   so.method = a.separate_method == "ds" ? separate_method::ds : separate_method::mvdr;
   so.post_filter = !a.separate_no_postfilter;

@@ -25,6 +25,7 @@ struct run_args {
   std::string separate_dir, separate_method = "mvdr";
   double separate_rate = 16000.0;
   bool separate_no_postfilter = false;
+  int track_ports = -1;  ///< --track-ports K with --jack (docs/jack.md "Track ports"); -1: 2 with --separate, else 0
 };
 struct simulate_args {
   std::string config, scene, output, truth;
@@ -54,7 +55,8 @@ std::unique_ptr<frame_sink> make_mqtt_sink(const run_args& a, const settings& s)
 
 /// --separate DIR: the separated streams' sink (run/separate_sink.hpp), or null without it. Throws input_error for
 /// a bad --separate-rate, runtime_failure when DIR cannot be made.
-std::unique_ptr<frame_sink> make_separate_sink(const run_args& a, const settings& s);
+/// With live_ports, made without --separate too (no files then: the streams for the JACK track ports only).
+std::unique_ptr<frame_sink> make_separate_sink(const run_args& a, const settings& s, bool live_ports = false);
 
 int command_run(const run_args& a, const std::atomic<bool>& stop);
 int command_simulate(const simulate_args& a);

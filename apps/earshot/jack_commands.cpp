@@ -9,6 +9,7 @@
 #include "earshot/capture/jack_source.hpp"
 #include "earshot/run/json_lines_sink.hpp"
 #include "earshot/run/runner.hpp"
+#include "earshot/run/separate_sink.hpp"
 #include "earshot/run/server_sink.hpp"
 #include "serve.hpp"
 #endif
@@ -24,6 +25,7 @@ int command_run_jack(const run_args& a, const settings& s, const std::atomic<boo
   jo.server_name = a.jack_server;
   jo.connect = a.connect;
   jo.resample = a.resample;
+  jo.track_ports = a.track_ports >= 0 ? a.track_ports : (a.separate_dir.empty() ? 0 : 2);
   jack_frame_source source(s, jo, [](const std::string& m) { std::cerr << "earshot: " << m << "\n"; });
   run_options opt;
   opt.sector_maps = a.sector_maps;
@@ -35,8 +37,13 @@ int command_run_jack(const run_args& a, const settings& s, const std::atomic<boo
   r.add_sink(out);
   if (ros) r.add_sink(*ros);
   if (mqtt) r.add_sink(*mqtt);
-  const std::unique_ptr<frame_sink> separate = make_separate_sink(a, s);  // --separate DIR: written at the end
-  if (separate) r.add_sink(*separate);
+  // --separate DIR: written at the end; --track-ports: the streams on earshot:track_1..K. Added before the other
+  // sinks' frames are made: it sets the tracks' slots (sink.hpp annotate).
+  const std::unique_ptr<frame_sink> separate = make_separate_sink(a, s, jo.track_ports > 0);
+  if (separate) {
+    if (source.tracks() != nullptr) static_cast<separate_sink&>(*separate).set_ports(source.tracks());
+    r.add_sink(*separate);
+  }
   std::unique_ptr<net_server> server;  // --serve PORT: served as a file run is
   std::unique_ptr<server_sink> serve;
   if (a.serve_port > 0) {

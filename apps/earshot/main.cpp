@@ -73,6 +73,12 @@ int main(int argc, char** argv) {
       ->needs(sep_opt);
   run_cmd->add_flag("--separate-no-postfilter", run.separate_no_postfilter, "No Wiener post-filter on the streams")
       ->needs(sep_opt);
+  run_cmd
+      ->add_option("--track-ports", run.track_ports,
+                   "With --jack: K output ports track_1..K carrying the separated streams (default 2 with --separate, "
+                   "else 0)")
+      ->check(CLI::Range(0, 8))
+      ->needs(jack_opt);
 
   simulate_args sim;
   auto* sim_cmd = app.add_subcommand("simulate", "Render a simulated scene to a multichannel file and its truth");

@@ -153,6 +153,8 @@ jack_frame_source::jack_frame_source(const settings& s, const jack_options& jo,
       s.input_port_names.front() + " ... " + s.input_port_names.back() + ", pass-through " + source.client_name() +
       ":" + s.output_port_names.front() + " ... " + s.output_port_names.back() + " (" +
       (s.passthrough_filtered ? "band-passed" : "bit-exact") + ")");
+  if (jo.track_ports > 0)
+    say("separated streams on " + source.client_name() + ":track_1 ... track_" + std::to_string(jo.track_ports));
   for (const auto& c : source.connections()) say("connected " + c.from + " -> " + c.to);
   if (impl_->reader.resampling())
     say("resampling " + std::to_string(static_cast<long>(source.sample_rate_hz())) + " Hz -> " +
@@ -191,6 +193,8 @@ void jack_frame_source::stop() noexcept {
   impl_->stopping = true;
   impl_->source.stop();
 }
+
+track_feed* jack_frame_source::tracks() noexcept { return impl_->source.path().tracks(); }
 
 bool jack_frame_source::started() const noexcept { return impl_->source.started(); }
 
@@ -233,6 +237,11 @@ void jack_frame_source::add_stats(nlohmann::json& j) const {
   j["period_frames"] = m.source.period_frames();
   j["periods"] = m.source.path().periods();
   j["start_frame_time"] = m.source.start_frame_time();
+  if (const track_feed* t = m.source.path().tracks()) {
+    j["track_ports"] = t->slots();
+    j["track_underrun_samples"] = t->underrun_frames();
+    j["track_dropped_samples"] = t->dropped_frames() + t->queue_dropped();
+  }
 }
 
 }  // namespace earshot

@@ -17,14 +17,22 @@ namespace earshot {
 
 // --- capture_path --------------------------------------------------------------------------------------------
 
-capture_path::capture_path(const settings& s, double rate_hz, std::size_t ring_frames)
+capture_path::capture_path(const settings& s, double rate_hz, std::size_t ring_frames, int track_ports,
+                           std::size_t period_frames)
     : ring_(s.num_channels, ring_frames) {
   if (s.passthrough_filtered)
     filter_ = std::make_unique<iir_bandpass>(s.band_low_hz, s.band_high_hz, rate_hz, s.num_channels);
+  if (track_ports > 0) {
+    // A slot's queue holds a pre-roll (separate_options::preroll_s, 0.5 s) and some frames; the ring a second.
+    const auto queue = static_cast<std::size_t>(1.5 * rate_hz) + 4 * static_cast<std::size_t>(s.frame_samples);
+    const std::size_t prime = 2 * static_cast<std::size_t>(s.hop_samples) + period_frames;
+    tracks_ = std::make_unique<track_feed>(track_ports, s.hop_samples, queue,
+                                           std::max<std::size_t>(static_cast<std::size_t>(rate_hz), 4 * prime), prime);
+  }
 }
 
 void capture_path::process(const float* const* in, float* const* out, std::size_t frames, std::int64_t position,
-                           std::int64_t time_us) noexcept {
+                           std::int64_t time_us, float* const* track_out) noexcept {
   if (position < next_position_) position = next_position_;  // never backwards
   if (position > next_position_)
     lost_.store(lost_.load(std::memory_order_relaxed) + static_cast<std::uint64_t>(position - next_position_),
@@ -39,6 +47,7 @@ void capture_path::process(const float* const* in, float* const* out, std::size_
     else if (out[c] != in[c])
       std::memcpy(out[c], in[c], frames * sizeof(float));
   }
+  if (tracks_ && track_out != nullptr) tracks_->render(track_out, frames);
   periods_.fetch_add(1, std::memory_order_relaxed);
 }
 
@@ -135,6 +144,8 @@ struct jack_source::impl {
   std::vector<jack_port_t*> in_ports, out_ports;
   std::vector<const float*> in_bufs;  // filled in each callback
   std::vector<float*> out_bufs;
+  std::vector<jack_port_t*> track_ports;  // earshot:track_1 .. track_K
+  std::vector<float*> track_bufs;
   std::unique_ptr<capture_path> path;
   std::atomic<bool> gone{false}, started{false};
   std::atomic<std::uint32_t> start_ft{0};
@@ -161,6 +172,8 @@ struct jack_source::impl {
       m->in_bufs[c] = static_cast<const float*>(jack_port_get_buffer(m->in_ports[c], frames));
       m->out_bufs[c] = static_cast<float*>(jack_port_get_buffer(m->out_ports[c], frames));
     }
+    for (std::size_t k = 0; k < m->track_ports.size(); ++k)
+      m->track_bufs[k] = static_cast<float*>(jack_port_get_buffer(m->track_ports[k], frames));
     // The stream position follows JACK's frame time, so a cycle the server skipped (xrun) is a jump, not a
     // silent splice; the 32-bit frame time wraps, the differences do not.
     const jack_nframes_t ft = jack_last_frame_time(m->client);
@@ -171,7 +184,8 @@ struct jack_source::impl {
       m->position += static_cast<std::int64_t>(static_cast<std::uint32_t>(ft - m->prev_ft));
     }
     m->prev_ft = ft;
-    m->path->process(m->in_bufs.data(), m->out_bufs.data(), frames, m->position, now);
+    m->path->process(m->in_bufs.data(), m->out_bufs.data(), frames, m->position, now,
+                     m->track_ports.empty() ? nullptr : m->track_bufs.data());
     return 0;
   }
   static int on_xrun(void* arg) {
@@ -202,21 +216,27 @@ jack_source::jack_source(const settings& s, const jack_options& o) : impl_(std::
     throw input_error(diagnostic{s.source_file, 0, 0, "jack_ports", "",
                                  "one input and one output port name per "
                                  "microphone are needed"});
+  if (o.track_ports > 0 && std::abs(m.rate - s.sample_rate_hz) > 1e-6)
+    throw input_error(diagnostic{"", 0, 0, "--track-ports", std::to_string(o.track_ports),
+                                 "track ports need the server at the config's rate (" +
+                                     std::to_string(static_cast<long>(s.sample_rate_hz)) + " Hz, not " +
+                                     std::to_string(static_cast<long>(m.rate)) + " Hz); give --track-ports 0"});
+  auto register_port = [&](const std::string& port, unsigned long flags) {
+    jack_port_t* p = jack_port_register(m.client, port.c_str(), JACK_DEFAULT_AUDIO_TYPE, flags, 0);
+    if (p == nullptr) throw runtime_failure("cannot register the JACK port " + port + " of client " + m.name);
+    return p;
+  };
   for (std::size_t c = 0; c < n; ++c) {
-    jack_port_t* in =
-        jack_port_register(m.client, s.input_port_names[c].c_str(), JACK_DEFAULT_AUDIO_TYPE, JackPortIsInput, 0);
-    jack_port_t* out =
-        jack_port_register(m.client, s.output_port_names[c].c_str(), JACK_DEFAULT_AUDIO_TYPE, JackPortIsOutput, 0);
-    if (in == nullptr || out == nullptr)
-      throw runtime_failure("cannot register the JACK ports " + s.input_port_names[c] + " and " +
-                            s.output_port_names[c] + " of client " + m.name);
-    m.in_ports.push_back(in);
-    m.out_ports.push_back(out);
+    m.in_ports.push_back(register_port(s.input_port_names[c], JackPortIsInput));
+    m.out_ports.push_back(register_port(s.output_port_names[c], JackPortIsOutput));
   }
+  for (int k = 1; k <= o.track_ports; ++k)
+    m.track_ports.push_back(register_port("track_" + std::to_string(k), JackPortIsOutput));
   m.in_bufs.assign(n, nullptr);
   m.out_bufs.assign(n, nullptr);
+  m.track_bufs.assign(m.track_ports.size(), nullptr);
   const double min_frames = std::max({o.ring_seconds * m.rate, 4.0 * s.frame_samples, 4.0 * m.period});
-  m.path = std::make_unique<capture_path>(s, m.rate, static_cast<std::size_t>(min_frames));
+  m.path = std::make_unique<capture_path>(s, m.rate, static_cast<std::size_t>(min_frames), o.track_ports, m.period);
   jack_set_process_callback(m.client, &impl::on_process, &m);
   jack_set_xrun_callback(m.client, &impl::on_xrun, &m);
   jack_on_shutdown(m.client, &impl::on_shutdown, &m);

@@ -104,6 +104,7 @@ nlohmann::json frame_json(const frame_result& r, const sector_mapper* maps, cons
     jt["vz"] = round_to(t.velocity_m_s.z, 1e-3);
     jt["activity"] = round_to(t.activity, 1e-3);
     jt["speech"] = round_to(t.speech, 1e-3);
+    if (t.slot > 0) jt["slot"] = t.slot;
     tracks.push_back(std::move(jt));
   }
   j["tracks"] = std::move(tracks);

@@ -92,6 +92,7 @@ run_summary runner::run(frame_source& source, const run_options& opt) {
     if (st == frame_source::status::end) break;
     if (st == frame_source::status::frame) {
       pipe_.process(frame, result);
+      for (frame_sink* k : sinks_) k->annotate(result, pipe_);
       const nlohmann::json j = frame_json(result, opt.sector_maps ? &pipe_.sectors() : nullptr,
                                           settings_.has_pose ? &settings_.array_pose : nullptr);
       const std::string text = json_line_text(j);

@@ -4,6 +4,7 @@
 #include <sndfile.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -29,15 +30,23 @@ separate_sink::separate_sink(const settings& s, std::string dir, double rate_hz,
   if (!(rate_hz >= 8000.0 && rate_hz <= 192000.0))
     throw input_error(diagnostic{"", 0, 0, "--separate-rate", nlohmann::json(rate_hz).dump(),
                                  "expected a sample rate from 8000 to 192000 Hz"});
+  if (dir_.empty()) return;  // the live ports only
   std::error_code ec;
   std::filesystem::create_directories(dir_, ec);
   if (ec || !std::filesystem::is_directory(dir_))
     throw runtime_failure("--separate: cannot create the folder " + dir_ + (ec ? ": " + ec.message() : ""));
 }
 
-void separate_sink::frame(const frame_record& r) {
-  const auto first = static_cast<std::int64_t>(std::llround(r.result.t_s * fs_ - 0.5 * frame_samples_));
-  sep_.process(r.pipe.last_spectra(), r.result.tracks, first);
+void separate_sink::set_ports(track_feed* feed) {
+  feed_ = feed;
+  slot_ids_.assign(feed != nullptr ? static_cast<std::size_t>(feed->slots()) : 0, 0);
+}
+
+void separate_sink::annotate(frame_result& result, const pipeline& pipe) {
+  const auto first = static_cast<std::int64_t>(std::llround(result.t_s * fs_ - 0.5 * frame_samples_));
+  sep_.process(pipe.last_spectra(), result.tracks, first);
+  if (feed_ != nullptr) route_to_ports(result);
+  if (dir_.empty()) return;
   for (int s = 0; s < sep_.num_slots(); ++s) {
     const separated_stream& o = sep_.stream(s);
     if (o.id == 0 || o.count == 0) continue;
@@ -54,8 +63,36 @@ void separate_sink::frame(const frame_record& r) {
   }
 }
 
+void separate_sink::route_to_ports(frame_result& result) noexcept {
+  auto slot_of = [&](std::int64_t id) {
+    for (std::size_t p = 0; p < slot_ids_.size(); ++p)
+      if (slot_ids_[p] == id) return static_cast<int>(p);
+    return -1;
+  };
+  std::array<std::int64_t, max_tracks> live{};  // ids whose stream goes on after this frame
+  int num_live = 0;
+  for (int s = 0; s < sep_.num_slots(); ++s) {
+    const separated_stream& o = sep_.stream(s);
+    if (o.id == 0) continue;
+    int p = slot_of(o.id);
+    if (p < 0 && !o.ended) {
+      p = slot_of(0);
+      if (p >= 0) slot_ids_[static_cast<std::size_t>(p)] = o.id;
+    }
+    if (p >= 0 && o.count > 0) feed_->append(p, o.samples, o.count);
+    if (!o.ended && num_live < max_tracks) live[static_cast<std::size_t>(num_live++)] = o.id;
+  }
+  for (auto& id : slot_ids_)
+    if (id != 0 && std::find(live.begin(), live.begin() + num_live, id) == live.begin() + num_live) id = 0;
+  feed_->push_hop();
+  for (int i = 0; i < result.tracks.count; ++i) {
+    track& t = result.tracks.items[static_cast<std::size_t>(i)];
+    t.slot = slot_of(t.id) + 1;
+  }
+}
+
 void separate_sink::finish() {
-  if (written_) return;
+  if (written_ || dir_.empty()) return;
   written_ = true;
   nlohmann::json list = nlohmann::json::array();
   std::sort(streams_.begin(), streams_.end(), [](const stream_data& a, const stream_data& b) { return a.id < b.id; });
@@ -108,7 +145,7 @@ void separate_sink::finish() {
 void separate_sink::add_stats(nlohmann::json& j, bool final) {
   if (!final) return;
   finish();
-  j["separate"] = {{"streams", streams_.size()}, {"dir", dir_}};
+  if (!dir_.empty()) j["separate"] = {{"streams", streams_.size()}, {"dir", dir_}};
 }
 
 }  // namespace earshot

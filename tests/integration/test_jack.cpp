@@ -4,9 +4,9 @@
 // --jack`, and plays simulated audio into it with tests/tools/jack_player, which also records earshot's
 // pass-through ports. Everything has a deadline; every child process is killed when a test ends.
 #include <gtest/gtest.h>
+#include <poll.h>
 #include <signal.h>
 #include <sndfile.h>
-#include <poll.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -20,6 +20,7 @@
 
 #include "earshot/filter/iir_bandpass.hpp"
 #include "net_support.hpp"
+#include "recognise_support.hpp"
 #include "support.hpp"
 
 using namespace earshot;
@@ -369,14 +370,16 @@ TEST(jack, live_frames_agree_with_the_file_run) {
   // missing: at most lost / hop + 3 frames per gap), and the frames that remain must agree.
   std::size_t present = 0;
   for (std::size_t j = 0; j < file.size(); ++j) present += live.count(best + static_cast<std::int64_t>(j));
-  const auto lost = final_stats.value("lost_samples", std::int64_t{0}) + final_stats.value("dropped_samples", std::int64_t{0});
+  const auto lost =
+      final_stats.value("lost_samples", std::int64_t{0}) + final_stats.value("dropped_samples", std::int64_t{0});
   const double share = present > 0 ? static_cast<double>(best_agree) / static_cast<double>(present) : 0.0;
   std::printf(
       "[ jack     ] offset measured %lld (predicted %lld), peaks agree in %zu of %zu live frames (%.1f%%; %zu file "
       "frames), %lld gaps, %lld samples lost\n",
       static_cast<long long>(best), static_cast<long long>(predicted), best_agree, present, 100 * share, file.size(),
       static_cast<long long>(gaps), static_cast<long long>(lost));
-  EXPECT_GE(static_cast<double>(present), static_cast<double>(file.size()) - static_cast<double>(lost) / 2400.0 - 3.0 * static_cast<double>(gaps));
+  EXPECT_GE(static_cast<double>(present),
+            static_cast<double>(file.size()) - static_cast<double>(lost) / 2400.0 - 3.0 * static_cast<double>(gaps));
   EXPECT_GE(share, 0.95);
   EXPECT_EQ(best, predicted);
   // Aligned exactly, frame k + j holds the samples of file frame j: t differs by the constant k * hop.
@@ -461,6 +464,71 @@ TEST(jack, filtered_passthrough_equals_the_band_pass) {
 }
 
 // SIGINT in the middle of playback: exit 0, the output is whole lines, the last one the end line.
+// The separated stream of a talker on earshot:track_1 (docs/jack.md "Track ports"; issue 17, section 2): an
+// espeak-ng command said in a room (RT60 0.3 s) is played into earshot's inputs, jack_player records track_1, and
+// pocketsphinx must recognise the command from that recording; the frame lines give the talker's track slot 1 for
+// its whole life, no two tracks one slot, and the stats count the ports and their underruns.
+TEST(jack, track_port_carries_a_recognisable_voice) {
+  test::require_tools();
+  if (HasFatalFailure()) return;
+  const jack_server srv;
+  ASSERT_TRUE(srv.ready()) << srv.log();
+  const std::string dir = test::temp_dir("jack-track-port");
+  const test::room_case c{"live", 0.3, 51, {{"open the door", "en-us", 40, 1.5, 0.4}}, false, 2.5};
+  test::write_file(dir + "/scene.scene", test::room_scene(c));
+  ASSERT_EQ(test::run_command(test::earshot_cmd() + " simulate --config " + roman + " --scene " + dir +
+                              "/scene.scene --output " + dir + "/in.wav --truth " + dir + "/truth.json 2>&1"),
+            0);
+  child earshot(earshot_jack(srv, dir, "--track-ports 2"));
+  const nlohmann::json first = wait_for_output(dir + "/live.jsonl", 0, 30.0, earshot);
+  ASSERT_FALSE(first.is_null()) << read_text(dir + "/err.txt");
+  EXPECT_EQ(first["track_ports"], 2);
+  ASSERT_EQ(test::run_command("jack_lsp -s " + srv.name() + " | grep -c '^earshot:track_[12]$' | grep -qx 2"), 0)
+      << "earshot:track_1 and track_2 are not on the server";
+  // The slot plays behind the input by the pre-roll (0.5 s) and a few hops: 1.5 s of tail.
+  std::string raw;
+  const nlohmann::json p = play(
+      srv, dir + "/in.wav", "--record-port earshot:track_1 --record-wav " + dir + "/track_1.wav --tail-ms 1500", &raw);
+  ASSERT_FALSE(p.is_null()) << raw;
+  earshot.signal(SIGINT);
+  ASSERT_EQ(earshot.wait(20.0), 0) << read_text(dir + "/err.txt");
+  expect_whole_output(dir + "/live.jsonl", "interrupted");
+
+  const auto lines = json_lines(dir + "/live.jsonl");
+  std::map<std::int64_t, int> slot_of;  // track id -> its slot
+  std::int64_t talker = 0, with_slot = 0;
+  for (const auto& f : of_type(lines, "frame")) {
+    std::map<int, std::int64_t> used;
+    for (const auto& t : f["tracks"]) {
+      if (!t.contains("slot")) continue;
+      ++with_slot;
+      const int slot = t["slot"].get<int>();
+      const auto id = t["id"].get<std::int64_t>();
+      EXPECT_TRUE(slot == 1 || slot == 2) << t.dump();
+      EXPECT_EQ(used.count(slot), 0u) << "two tracks in slot " << slot << ": " << f.dump();
+      used[slot] = id;
+      if (slot_of.count(id) == 0) slot_of[id] = slot;
+      EXPECT_EQ(slot_of[id], slot) << "track " << id << " changed its slot";
+      double d = std::fmod(std::abs(t["azimuth"].get<double>() - 40.0), 360.0);
+      if (d > 180.0) d = 360.0 - d;
+      if (d < 20.0 && talker == 0) talker = id;
+    }
+  }
+  ASSERT_NE(talker, 0) << "no track near the talker's direction had a slot";
+  EXPECT_EQ(slot_of[talker], 1) << "the first track should take slot 1";
+  const auto stats = of_type(lines, "stats").back();
+  const auto underrun = stats["track_underrun_samples"].get<std::int64_t>();
+  std::printf("[ jack     ] track ports: %lld frame tracks with a slot, %lld underrun samples, %lld dropped\n",
+              static_cast<long long>(with_slot), static_cast<long long>(underrun),
+              static_cast<long long>(stats["track_dropped_samples"].get<std::int64_t>()));
+  EXPECT_LT(underrun, p["played"].get<std::int64_t>() / 5) << "the track port ran dry for much of the run";
+
+  test::to_16k(dir + "/track_1.wav", 1, dir + "/track_1_16k.wav");
+  const std::string heard = test::recognise(dir, dir + "/track_1_16k.wav");
+  std::printf("[ jack     ] earshot:track_1 recognised as \"%s\"\n", heard.c_str());
+  EXPECT_EQ(heard, "open the door");
+}
+
 TEST(jack, sigint_mid_run_ends_cleanly) {
   const jack_server srv;
   ASSERT_TRUE(srv.ready()) << srv.log();
@@ -811,9 +879,10 @@ TEST(jack, serve_streams_the_live_frames) {
     EXPECT_GE(got.size() + dropped, published);
   }
   EXPECT_GE(last["net_dropped_frames"].get<std::size_t>(), dropped);
-  std::printf("[ jack     ] /frames client: %zu frames received (%zu active) of %zu published since it connected, "
-              "%zu dropped\n",
-              got.size(), active, published, dropped);
+  std::printf(
+      "[ jack     ] /frames client: %zu frames received (%zu active) of %zu published since it connected, "
+      "%zu dropped\n",
+      got.size(), active, published, dropped);
 
   // The viewer's compact stream ran alongside: whole events with the quantised energies, in frame order.
   std::size_t n_events = 0;

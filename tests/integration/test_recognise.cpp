@@ -15,53 +15,10 @@
 #include <filesystem>
 #include <map>
 
-#include "separate_support.hpp"
-#include "support.hpp"
+#include "recognise_support.hpp"
 
 namespace earshot::test {
 namespace {
-
-const std::string model = "/usr/share/pocketsphinx/model/en-us";
-
-std::string normalise(const std::string& text) {
-  std::string out;
-  bool space = false;
-  for (char ch : text) {
-    if (std::isalpha(static_cast<unsigned char>(ch))) {
-      if (space && !out.empty()) out += ' ';
-      out += static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-      space = false;
-    } else {
-      space = true;
-    }
-  }
-  return out;
-}
-
-/// The recogniser's hypothesis for a 16 kHz mono 16-bit WAV (every utterance's, joined).
-std::string recognise(const std::string& dir, const std::string& wav) {
-  const std::string gram = dir + "/cmd.gram";
-  if (!std::filesystem::exists(gram)) write_file(gram, command_grammar());
-  std::string out;
-  run_command("pocketsphinx_continuous -infile '" + wav + "' -hmm " + model + "/en-us -jsgf '" + gram + "' -dict " +
-                  model + "/cmudict-en-us.dict 2>/dev/null",
-              &out);
-  return normalise(out);
-}
-
-/// sox: channel `channel` (1-based) of `in` as 16 kHz mono 16-bit `out`.
-void to_16k(const std::string& in, int channel, const std::string& out) {
-  ASSERT_EQ(run_command("sox '" + in + "' -r 16000 -b 16 '" + out + "' remix " + std::to_string(channel) + " 2>&1"), 0)
-      << in;
-}
-
-void require_tools() {
-  ASSERT_EQ(run_command("command -v pocketsphinx_continuous >/dev/null && test -d " + model + "/en-us"), 0)
-      << "pocketsphinx or its en-us model is missing: run scripts/setup.sh full (apt-get install pocketsphinx "
-         "pocketsphinx-en-us)";
-  ASSERT_EQ(run_command("command -v espeak-ng >/dev/null && command -v sox >/dev/null"), 0)
-      << "espeak-ng or sox is missing: run scripts/setup.sh";
-}
 
 double angle_between_deg(double a, double b) {
   double d = std::fmod(std::abs(a - b), 360.0);

@@ -6,6 +6,8 @@
 // bits in the same period. The graph runs player -> earshot -> recorder, so all three see one cycle.
 // --align-frame T --align-step H starts playback at a frame time T + k * H (k the smallest that leaves --lead-ms),
 // so a client whose capture position 0 is at frame time T sees the file start exactly on a hop.
+// --record-port P --record-wav FILE: the recorder also records port P (e.g. earshot:track_1) from the start of
+// playback to its end plus --tail-ms, into a mono float WAV at the server's rate (the live separated-stream test).
 // Prints one JSON object on stdout: start_frame, align_offset, played, recorded (samples, all channels),
 // mismatched, first_mismatch, channels, xruns (seen by the player while it ran), period. Exit 0 when it ran (whatever
 // matched), 1 on setup failures or the timeout.
@@ -36,6 +38,8 @@ struct state {
   jack_client_t* player = nullptr;
   jack_client_t* recorder = nullptr;
   std::vector<jack_port_t*> outs, ins;
+  jack_port_t* track_in = nullptr;  // --record-port
+  std::vector<float> track;         // what it recorded, from the start of playback
   std::atomic<bool> armed{false};
   std::atomic<std::uint32_t> start{0};
   std::atomic<std::uint32_t> last_frame{0};
@@ -65,6 +69,13 @@ int play_cb(jack_nframes_t n, void*) {
 int record_cb(jack_nframes_t n, void*) {
   if (!g.armed.load(std::memory_order_acquire)) return 0;
   const std::uint32_t ft = jack_last_frame_time(g.recorder);
+  if (g.track_in != nullptr) {
+    const auto* in = static_cast<const float*>(jack_port_get_buffer(g.track_in, n));
+    for (jack_nframes_t i = 0; i < n; ++i) {
+      const std::int64_t idx = offset_of(ft + i);
+      if (idx >= 0 && idx < static_cast<std::int64_t>(g.track.size())) g.track[static_cast<std::size_t>(idx)] = in[i];
+    }
+  }
   for (int c = 0; c < static_cast<int>(g.ins.size()); ++c) {
     const auto* in = static_cast<const float*>(jack_port_get_buffer(g.ins[static_cast<std::size_t>(c)], n));
     for (jack_nframes_t i = 0; i < n; ++i) {
@@ -118,7 +129,7 @@ int fail(const std::string& m) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string server, play_path, expect_path, to, from;
+  std::string server, play_path, expect_path, to, from, track_port, track_wav;
   long align_frame = -1, align_step = 1, lead_ms = 300, tail_ms = 200;
   double timeout_s = 30;
   for (int i = 1; i + 1 < argc; i += 2) {
@@ -133,6 +144,10 @@ int main(int argc, char** argv) {
       to = v;
     else if (k == "--record-from")
       from = v;
+    else if (k == "--record-port")
+      track_port = v;
+    else if (k == "--record-wav")
+      track_wav = v;
     else if (k == "--align-frame")
       align_frame = std::atol(v.c_str());
     else if (k == "--align-step")
@@ -167,10 +182,16 @@ int main(int argc, char** argv) {
   jack_set_process_callback(g.player, play_cb, nullptr);
   jack_set_xrun_callback(g.player, on_xrun, nullptr);
   jack_on_shutdown(g.player, on_shutdown, nullptr);
-  if (!from.empty()) {
+  if (track_port.empty() != track_wav.empty()) return fail("--record-port and --record-wav go together");
+  if (!from.empty() || !track_port.empty()) {
     g.recorder = open("recorder_" + suffix, server);
     if (g.recorder == nullptr) return fail("cannot open the recorder client");
-    for (int c = 0; c < g.channels; ++c)
+    if (!track_port.empty()) {
+      g.track_in = jack_port_register(g.recorder, "track", JACK_DEFAULT_AUDIO_TYPE, JackPortIsInput, 0);
+      const long rate = static_cast<long>(jack_get_sample_rate(g.recorder));
+      g.track.assign(static_cast<std::size_t>(g.length + tail_ms * rate / 1000), 0.0f);
+    }
+    for (int c = 0; !from.empty() && c < g.channels; ++c)
       g.ins.push_back(jack_port_register(g.recorder, ("rec_" + std::to_string(c + 1)).c_str(), JACK_DEFAULT_AUDIO_TYPE,
                                          JackPortIsInput, 0));
     g.got.assign(static_cast<std::size_t>(g.channels), std::vector<float>(static_cast<std::size_t>(g.length), 0.0f));
@@ -180,11 +201,16 @@ int main(int argc, char** argv) {
   }
   if (jack_activate(g.player) != 0 || (g.recorder != nullptr && jack_activate(g.recorder) != 0))
     return fail("cannot activate");
+  if (g.track_in != nullptr) {
+    const std::string dst = std::string(jack_get_client_name(g.recorder)) + ":track";
+    if (jack_connect(g.recorder, track_port.c_str(), dst.c_str()) != 0)
+      return fail("cannot connect " + track_port + " -> " + dst);
+  }
   for (int c = 0; c < g.channels; ++c) {
     const std::string src = std::string(jack_get_client_name(g.player)) + ":out_" + std::to_string(c + 1);
     const std::string dst = to + std::to_string(c + 1);
     if (jack_connect(g.player, src.c_str(), dst.c_str()) != 0) return fail("cannot connect " + src + " -> " + dst);
-    if (g.recorder != nullptr) {
+    if (!from.empty()) {
       const std::string rsrc = from + std::to_string(c + 1);
       const std::string rdst = std::string(jack_get_client_name(g.recorder)) + ":rec_" + std::to_string(c + 1);
       if (jack_connect(g.recorder, rsrc.c_str(), rdst.c_str()) != 0)
@@ -228,6 +254,16 @@ int main(int argc, char** argv) {
   jack_deactivate(g.player);
   jack_client_close(g.player);
   if (timed_out) return fail(stop_requested.load() ? "stopped by a signal" : "timed out");
+  if (!track_wav.empty()) {
+    SF_INFO info{};
+    info.samplerate = static_cast<int>(rate);
+    info.channels = 1;
+    info.format = SF_FORMAT_WAV | SF_FORMAT_FLOAT;
+    SNDFILE* f = sf_open(track_wav.c_str(), SFM_WRITE, &info);
+    if (f == nullptr) return fail("cannot write " + track_wav);
+    sf_writef_float(f, g.track.data(), static_cast<sf_count_t>(g.track.size()));
+    sf_close(f);
+  }
   std::int64_t recorded = 0, mismatched = 0, first_mismatch = -1;
   for (std::size_t c = 0; c < g.got.size(); ++c)
     for (std::int64_t i = 0; i < g.length; ++i) {

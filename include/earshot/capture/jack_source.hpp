@@ -5,9 +5,10 @@
 //   the N output ports: bit-exact, the same period, or band-passed (dsp/iir_bandpass.hpp) when the config's
 //   jack_ports.passthrough is filtered. process() is noexcept, allocation-, lock- and syscall-free: real-time safe.
 // - jack_source: a JACK client (default name "earshot") with ports in_1..in_N and out_1..out_N (renamed by the
-//   config's jack_ports block), opened with JackNoStartServer. Checks the server's sample rate against the config
-//   (input_error, unless resampling is allowed), optionally connects existing ports to its inputs, and counts
-//   xruns. When the server goes away, server_gone() becomes true and the client is never closed afterwards.
+//   config's jack_ports block), and track_1..track_K for the separated streams when asked (track_feed.hpp), opened with
+//   JackNoStartServer. Checks the server's sample rate against the config (input_error, unless resampling is allowed),
+//   optionally connects existing ports to its inputs, and counts xruns. When the server goes away, server_gone()
+//   becomes true and the client is never closed afterwards.
 // - jack_frame_source: the frames of a live run, on the processing thread (run/runner.hpp drives it). Not
 //   real-time code.
 // docs/jack.md describes the ports, the pass-through, the stats fields and the latency figure.
@@ -25,6 +26,7 @@
 
 #include "earshot/capture/frame_source.hpp"
 #include "earshot/capture/spsc_ring.hpp"
+#include "earshot/capture/track_feed.hpp"
 #include "earshot/config/settings.hpp"
 #include "earshot/filter/iir_bandpass.hpp"
 
@@ -35,14 +37,18 @@ class capture_path {
  public:
   /// ring_frames is rounded up to a power of two. The pass-through filter (when s.passthrough_filtered) is
   /// designed for rate_hz, the rate the samples arrive at.
-  capture_path(const settings& s, double rate_hz, std::size_t ring_frames);
+  /// With track_ports > 0, also the feed of the separated streams' ports (capture/track_feed.hpp), played in
+  /// periods of period_frames.
+  capture_path(const settings& s, double rate_hz, std::size_t ring_frames, int track_ports = 0,
+               std::size_t period_frames = 0);
 
   /// in[c] and out[c] for c < num_channels, `frames` samples each (out[c] may be null: that port is skipped).
   /// `position` is the stream position of in[c][0] (from JACK's frame time, so that cycles the server skipped in
   /// an xrun show as a jump, counted as lost). Pushes the inputs into the ring stamped with time_us (dropped
-  /// whole if the ring is full), then writes the outputs. Real-time safe.
+  /// whole if the ring is full), then writes the outputs, and the track ports' buffers track_out[0..K) (when
+  /// there is a track feed and track_out is not null). Real-time safe.
   void process(const float* const* in, float* const* out, std::size_t frames, std::int64_t position,
-               std::int64_t time_us) noexcept;
+               std::int64_t time_us, float* const* track_out = nullptr) noexcept;
 
   void count_xrun() noexcept { xruns_.fetch_add(1, std::memory_order_relaxed); }
   std::uint64_t xruns() const noexcept { return xruns_.load(std::memory_order_relaxed); }
@@ -53,10 +59,13 @@ class capture_path {
   const spsc_ring& ring() const noexcept { return ring_; }
   int num_channels() const noexcept { return ring_.num_channels(); }
   bool filtered() const noexcept { return filter_ != nullptr; }
+  /// The separated streams' feed, or null without track ports.
+  track_feed* tracks() noexcept { return tracks_.get(); }
 
  private:
   spsc_ring ring_;
   std::unique_ptr<iir_bandpass> filter_;
+  std::unique_ptr<track_feed> tracks_;
   std::atomic<std::uint64_t> xruns_{0}, periods_{0}, lost_{0};
   std::int64_t next_position_ = 0;  // callback thread only
 };
@@ -69,6 +78,8 @@ struct jack_options {
   std::string connect;
   bool resample = false;      ///< allow a server rate other than the config's (resampled by jack_frame_source)
   double ring_seconds = 1.0;  ///< ring capacity (rounded up to a power of two of samples: 65536 at 48 kHz)
+  /// Output ports track_1 .. track_K for the separated streams (capture/track_feed.hpp); needs the config's rate.
+  int track_ports = 0;
 };
 
 struct jack_connection {
@@ -132,6 +143,8 @@ class jack_frame_source final : public frame_source {
   double audio_seconds() const noexcept override;
   void add_stats(nlohmann::json& stats) const override;
   void frame_done() noexcept override;
+  /// The separated streams' feed of the track ports, or null without them.
+  track_feed* tracks() noexcept;
 
  private:
   struct impl;

@@ -42,6 +42,9 @@ class frame_sink {
   virtual ~frame_sink() = default;
   /// Before the first frame.
   virtual void start(const run_context&) {}
+  /// Before the frame line is made: a sink may add to the frame's result what the line must carry (the track
+  /// ports' slots, run/separate_sink.hpp).
+  virtual void annotate(frame_result&, const pipeline&) {}
   virtual void frame(const frame_record& r) = 0;
   /// Adds the sink's own counters (drops, costs) to a stats line before it is written; `final` for the run's
   /// last one (the sink finishes its work first, so that its counts are final).

@@ -65,9 +65,9 @@
 #include <cstdint>
 #include <vector>
 
+#include "earshot/beam/potential.hpp"
 #include "earshot/config/settings.hpp"
 #include "earshot/core/blocks.hpp"
-#include "earshot/beam/potential.hpp"
 #include "earshot/track/random.hpp"
 
 namespace earshot {
@@ -82,6 +82,7 @@ struct track {
   float existence = 0.0f;  ///< P(E_j | O^t)
   float observed = 0.0f;   ///< P_j: probability that one of this frame's potential sources is this one
   float speech = 0.0f;     ///< probability that the source is a person talking (set by speech/speech.hpp)
+  int slot = 0;            ///< JACK track port earshot:track_<slot> carrying its separated stream (0: none)
 };
 
 struct track_set {
@@ -104,9 +105,9 @@ class tracker {
     bool used = false, confirmed = false;
     std::int64_t id = 0;
     int observed_frames = 0;
-    double observed_s = 0;  // time in frames where this source was observed (P_j > 0.5): its evidence
-    double low_s = 0;  // time existence has been below the removal level
-    vec3 heard;        // unit direction of the estimate in the last frame the source was observed (P_j > 0.5)
+    double observed_s = 0;   // time in frames where this source was observed (P_j > 0.5): its evidence
+    double low_s = 0;        // time existence has been below the removal level
+    vec3 heard;              // unit direction of the estimate in the last frame the source was observed (P_j > 0.5)
     int unheard_frames = 0;  // frames since then
     float existence = 0, activity = 0, observed = 0;
     std::vector<float> px, py, pz, vx, vy, vz, w;
