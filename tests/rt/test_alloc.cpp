@@ -134,6 +134,67 @@ void check_capture_path(bool filtered) {
 
 TEST(rt, capture_path_allocates_nothing_raw) { check_capture_path(false); }
 TEST(rt, capture_path_allocates_nothing_filtered) { check_capture_path(true); }
+
+// The track ports' feed (capture/track_feed.hpp) inside the callback body: the processing side appends a hop of
+// slot 1 at a time (values 1, 2, 3, ...; slot 2 gets nothing), the callback plays periods of 512. Nothing
+// allocates on either side; slot 1 plays the values in order without a gap or repeat once primed, slot 2 silence;
+// no underrun while the producer keeps a hop ahead, and silence counted as underrun once it stops.
+TEST(rt, track_ports_allocate_nothing_and_count_underruns) {
+  const earshot::settings s = earshot::test::config("roman.conf");
+  constexpr std::size_t period = 512;
+  const auto ch = static_cast<std::size_t>(s.num_channels);
+  const auto hop = static_cast<std::size_t>(s.hop_samples);
+  earshot::capture_path path(s, s.sample_rate_hz, 8192, 2, period);
+  earshot::track_feed* feed = path.tracks();
+  ASSERT_NE(feed, nullptr);
+  std::vector<std::vector<float>> in(ch, std::vector<float>(period, 0.0f)), out(ch, std::vector<float>(period));
+  std::vector<std::vector<float>> tracks(2, std::vector<float>(period));
+  std::vector<const float*> in_ptrs(ch);
+  std::vector<float*> out_ptrs(ch), track_ptrs{tracks[0].data(), tracks[1].data()};
+  for (std::size_t c = 0; c < ch; ++c) {
+    in_ptrs[c] = in[c].data();
+    out_ptrs[c] = out[c].data();
+  }
+  std::vector<float> hop_values(hop);
+  float next = 1.0f;
+  std::size_t produced = 0, consumed = 0;
+  std::int64_t position = 0;
+  std::vector<float> played;  // slot 1's non-silent samples, reserved: not counted
+  played.reserve(200 * hop);
+  long allocated = 0, slot2_nonzero = 0;
+  auto produce = [&] {
+    for (float& x : hop_values) x = next++;
+    feed->append(0, hop_values.data(), static_cast<int>(hop));
+    feed->push_hop();
+    produced += hop;
+  };
+  auto play_period = [&] {
+    path.process(in_ptrs.data(), out_ptrs.data(), period, position, position, track_ptrs.data());
+    position += static_cast<std::int64_t>(period);
+    consumed += period;
+    for (float x : tracks[0])
+      if (x != 0.0f) played.push_back(x);
+    for (float x : tracks[1]) slot2_nonzero += x != 0.0f;
+  };
+  for (int k = 0; k < 3; ++k) produce();
+  for (int k = 0; k < 100; ++k) {
+    allocation_guard g;
+    produce();
+    while (consumed + period + hop <= produced) play_period();
+    if (k >= 5) allocated += g.count();
+  }
+  EXPECT_EQ(allocated, 0);
+  EXPECT_EQ(feed->underrun_frames(), 0u);
+  EXPECT_EQ(slot2_nonzero, 0);
+  ASSERT_GT(played.size(), 90 * hop);
+  long out_of_order = 0;
+  for (std::size_t i = 0; i < played.size(); ++i) out_of_order += played[i] != static_cast<float>(i + 1);
+  EXPECT_EQ(out_of_order, 0) << "slot 1 skipped or repeated samples";
+  for (int k = 0; k < 40; ++k) play_period();  // the producer stops: the ring runs dry
+  EXPECT_GT(feed->underrun_frames(), 0u);
+  EXPECT_EQ(tracks[0], std::vector<float>(period, 0.0f)) << "an underrun plays silence";
+  EXPECT_EQ(feed->dropped_frames(), 0u);
+}
 #endif
 
 namespace {
