@@ -630,6 +630,13 @@ TEST(jack, other_server_rate_needs_resample) {
     EXPECT_NE(err.find("44100"), std::string::npos) << err;
     EXPECT_NE(err.find("--resample"), std::string::npos) << err;
   }
+  {  // the track ports play at the config's rate: not with another server rate
+    child earshot(earshot_jack(srv, dir, "--resample --track-ports 1"));
+    EXPECT_EQ(earshot.wait(30.0), 2);
+    const std::string err = read_text(dir + "/err.txt");
+    EXPECT_NE(err.find("--track-ports"), std::string::npos) << err;
+    EXPECT_NE(err.find("44100"), std::string::npos) << err;
+  }
   child earshot(earshot_jack(srv, dir, "--resample"));
   const nlohmann::json first = wait_for_output(dir + "/live.jsonl", 0, 30.0, earshot);
   ASSERT_FALSE(first.is_null()) << read_text(dir + "/err.txt");
