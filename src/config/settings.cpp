@@ -598,9 +598,7 @@ std::string to_config_text(const settings& s) {
     << "  # names the MQTT topics earshot/<name>/...\n";
   {
     const ambiguity_fold fold(s.mics_array_frame(), s.hemisphere);
-    const char* shape = fold.shape() == array_shape::planar   ? "planar"
-                        : fold.shape() == array_shape::linear ? "linear"
-                                                              : "spatial";
+    const char* shape = shape_name(fold.shape());
     o << "  hemisphere: " << s.hemisphere << "  # auto | none | upper | lower | front | back | left | right: the half "
       << "a flat or straight array reports (this array is " << shape << "; in effect: " << fold.assumed() << ")\n";
   }

@@ -26,6 +26,10 @@ vec3 direction_named(const std::string& name) {
 
 }  // namespace
 
+const char* shape_name(array_shape s) noexcept {
+  return s == array_shape::planar ? "planar" : s == array_shape::linear ? "linear" : "spatial";
+}
+
 array_shape ambiguity_fold::shape_of(const std::vector<vec3>& mics, vec3& centre, vec3& axis) noexcept {
   centre = {};
   axis = {};

@@ -33,9 +33,7 @@ nlohmann::json runner::stats_line(const frame_source& source, bool final, std::i
   if (source.live()) j["final"] = final;
   // Which half of space a flat or straight array's positions are in (core/fold.hpp): "none" for a 3-D array.
   const ambiguity_fold& fold = pipe_.fold();
-  j["array_shape"] = fold.shape() == array_shape::planar   ? "planar"
-                     : fold.shape() == array_shape::linear ? "linear"
-                                                           : "spatial";
+  j["array_shape"] = shape_name(fold.shape());
   j["hemisphere"] = fold.assumed();
   source.add_stats(j);
   j["audio_seconds"] = round_to(audio_s, 1e-4);

@@ -64,20 +64,17 @@ std::pair<double, double> talker_and(sd::kind other) {
   }
   return {speech_a, speech_b};
 }
+
+// The talker's track is speech, the other source's is not (both tracked).
+void expect_talker_apart_from(sd::kind other) {
+  const auto [talker, rest] = talker_and(other);
+  ASSERT_GE(talker, 0.0) << "no track at the talker";
+  ASSERT_GE(rest, 0.0) << "no track at the " << sd::name(other);
+  EXPECT_GE(talker, 0.8);
+  EXPECT_LE(rest, 0.2);
+}
 }  // namespace
 
-TEST(SpeechScene, TalkerNextToAFan) {
-  const auto [talker, fan] = talker_and(sd::kind::fan);
-  ASSERT_GE(talker, 0.0) << "no track at the talker";
-  ASSERT_GE(fan, 0.0) << "no track at the fan";
-  EXPECT_GE(talker, 0.8);
-  EXPECT_LE(fan, 0.2);
-}
+TEST(SpeechScene, TalkerNextToAFan) { expect_talker_apart_from(sd::kind::fan); }
 
-TEST(SpeechScene, TalkerNextToMusic) {
-  const auto [talker, music] = talker_and(sd::kind::music);
-  ASSERT_GE(talker, 0.0) << "no track at the talker";
-  ASSERT_GE(music, 0.0) << "no track at the music";
-  EXPECT_GE(talker, 0.8);
-  EXPECT_LE(music, 0.2);
-}
+TEST(SpeechScene, TalkerNextToMusic) { expect_talker_apart_from(sd::kind::music); }

@@ -16,6 +16,8 @@
 namespace earshot {
 
 enum class array_shape { spatial, planar, linear };
+/// "spatial", "planar" or "linear": the word the stats lines and --print-config write.
+const char* shape_name(array_shape s) noexcept;
 
 class ambiguity_fold {
  public:
