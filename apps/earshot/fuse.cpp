@@ -12,11 +12,14 @@
 #include <deque>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <optional>
 #include <set>
+#include <sstream>
 
 #include "earshot/config/settings.hpp"
 #include "earshot/core/error.hpp"
@@ -149,7 +152,249 @@ int command_simulate_arrays(const std::string& config, const sim::scene& sc, con
   return 0;
 }
 
+namespace {
+
+/// What both ways of feeding `earshot fuse` share: each array's pose and counts, the aligner, the fuser, the fused,
+/// stats and end lines (written to --output and handed to `publish`, which the replay leaves empty).
+class fusion_session {
+ public:
+  using publisher = std::function<void(const std::string& topic, const std::string& line, int qos)>;
+
+  fusion_session(const fuse_args& a, std::vector<std::string> names, publisher publish)
+      : a_(a),
+        names_(std::move(names)),
+        publish_(std::move(publish)),
+        align_(names_, aligner_opts(a)),
+        fusion_(fuser_opts(a)),
+        state_(names_.size()) {
+    if (a.output != "-") {
+      file_.open(a.output);
+      if (!file_) throw runtime_failure("cannot create the output file " + a.output);
+      out_ = &file_;
+    }
+  }
+
+  const std::vector<std::string>& names() const noexcept { return names_; }
+
+  /// The array's effective config text (its pose); a text that is not a config makes its frames ignored.
+  void config(std::size_t i, const std::string& text, const std::string& where) {
+    auto& s = state_[i];
+    try {
+      s.pose = fuse::pose_from_config_text(text, where);
+      if (!s.pose->has_pose)
+        std::fprintf(stderr,
+                     "earshot fuse: array %s has no array.pose in its config: its world frame is taken to be its "
+                     "array frame\n",
+                     names_[i].c_str());
+    } catch (const input_error& e) {
+      std::fprintf(stderr, "earshot fuse: the config of array %s at %s is not valid (%s); its frames are ignored\n",
+                   names_[i].c_str(), where.c_str(), e.problems().empty() ? "" : e.problems()[0].to_string().c_str());
+      s.pose.reset();
+    }
+  }
+
+  /// One frame line of array i from `where` (a topic or file:line), arrived at `arrival_s`.
+  void frame(std::size_t i, const std::string& payload, const std::string& where, double arrival_s) {
+    auto& s = state_[i];
+    const std::string& name = names_[i];
+    if (!s.pose) {
+      ++s.without_config;
+      if (!s.warned_config)
+        std::fprintf(stderr,
+                     "earshot fuse: frames of array %s but no config at earshot/%s/config yet (earshot run "
+                     "--mqtt publishes it, retained); they are ignored until it comes\n",
+                     name.c_str(), name.c_str());
+      s.warned_config = true;
+      return;
+    }
+    const nlohmann::json j = nlohmann::json::parse(payload, nullptr, false);
+    std::string why;
+    const auto obs = j.is_discarded() ? std::nullopt : fuse::observations_from_frame(j, *s.pose, why);
+    if (!obs) {
+      ++s.bad_lines;
+      if (!s.warned_bad)
+        std::fprintf(stderr,
+                     "earshot fuse: %s: a message that is not a frame line (%s); such messages are counted "
+                     "as bad_lines\n",
+                     where.c_str(), j.is_discarded() ? "not JSON" : why.c_str());
+      s.warned_bad = true;
+      return;
+    }
+    align_.push(i, *obs, arrival_s);
+  }
+
+  void end(std::size_t i) { align_.end(i); }
+  bool finished() const noexcept { return align_.finished(); }
+
+  /// Fuses and writes every step that can be made at `now_s`; `clock`, when given, tells the time each fused
+  /// line was written (for the latency; the replay has none).
+  void poll(double now_s, const std::function<double()>& clock) {
+    for (const auto& st : align_.poll(now_s)) {
+      const auto sources = fusion_.step(st.t_s, st.frames, std::max(1, st.num_live));
+      emit(fuse::fused_json(st, sources), "earshot/fused/frame", 0);
+      ++fused_frames_;
+      max_sources_ = std::max<std::uint64_t>(max_sources_, sources.size());
+      if (clock) latency_.add(clock() - st.last_arrival_s);
+      for (std::size_t k = 0; k < st.frames.size(); ++k)
+        for (std::size_t i = 0; i < names_.size(); ++i)
+          if (names_[i] == st.frames[k].array) {
+            state_[i].stamp_offset.add(st.frames[k].t_s - st.t_s);
+            state_[i].arrival_lag.add(st.arrival_s[k] - st.first_arrival_s);
+          }
+    }
+  }
+
+  /// A stats line; `extra` adds the driver's own fields (wall time, the broker's state).
+  void stats(bool final, const nlohmann::json& extra) {
+    nlohmann::json arrays = nlohmann::json::object();
+    for (std::size_t i = 0; i < names_.size(); ++i) {
+      const auto& c = align_.counts()[i];
+      const auto& s = state_[i];
+      arrays[names_[i]] = {{"frames", c.frames},
+                           {"used_frames", c.used},
+                           {"late_frames", c.late},
+                           {"overflow_frames", c.overflow},
+                           {"missing_steps", c.missing},
+                           {"bad_lines", s.bad_lines},
+                           {"frames_without_config", s.without_config},
+                           {"has_pose", s.pose ? nlohmann::json(s.pose->has_pose) : nlohmann::json(nullptr)},
+                           {"live", c.live},
+                           {"ended", c.ended},
+                           {"stamp_offset_ms_p50", s.stamp_offset.json(0.5, 1e3)},
+                           {"arrival_lag_ms_p50", s.arrival_lag.json(0.5, 1e3)},
+                           {"arrival_lag_ms_p99", s.arrival_lag.json(0.99, 1e3)}};
+    }
+    nlohmann::json j = {{"type", "stats"},
+                        {"final", final},
+                        {"fused_frames", fused_frames_},
+                        {"max_sources", max_sources_},
+                        {"latency_ms_p50", latency_.json(0.5, 1e3)},
+                        {"latency_ms_p99", latency_.json(0.99, 1e3)}};
+    for (const auto& [k, v] : extra.items()) j[k] = v;
+    j["arrays"] = std::move(arrays);
+    emit(j, "earshot/fused/stats", 1);
+  }
+
+  void finish(bool interrupted, const nlohmann::json& extra) {
+    stats(true, extra);
+    emit({{"type", "end"}, {"reason", interrupted ? "interrupted" : "end_of_input"}, {"fused_frames", fused_frames_}},
+         "earshot/fused/end", 1);
+  }
+
+ private:
+  static fuse::aligner_options aligner_opts(const fuse_args& a) {
+    fuse::aligner_options ao;
+    ao.tolerance_s = a.tolerance_s;
+    ao.max_wait_s = a.max_wait_s;
+    return ao;
+  }
+  static fuse::fuser_options fuser_opts(const fuse_args& a) {
+    fuse::fuser_options fo;
+    fo.direction_sigma_deg = a.direction_sigma_deg;
+    return fo;
+  }
+  void emit(const nlohmann::json& j, const std::string& topic, int qos) {
+    const std::string line = j.dump();
+    *out_ << line << '\n';
+    out_->flush();
+    if (!*out_) throw runtime_failure("cannot write the output " + a_.output);
+    if (publish_) publish_(topic, line, qos);
+  }
+
+  struct array_state {
+    std::optional<fuse::array_pose> pose;
+    std::uint64_t bad_lines = 0, without_config = 0;
+    bool warned_bad = false, warned_config = false;
+    samples stamp_offset, arrival_lag;
+  };
+  const fuse_args& a_;
+  std::vector<std::string> names_;
+  publisher publish_;
+  fuse::aligner align_;
+  fuse::fuser fusion_;
+  std::vector<array_state> state_;
+  std::ofstream file_;
+  std::ostream* out_ = &std::cout;
+  samples latency_;
+  std::uint64_t fused_frames_ = 0, max_sources_ = 0;
+};
+
+void check_fuse_options(const fuse_args& a) {
+  if (!(a.tolerance_s > 0.0) || !(a.max_wait_s > 0.0) || !(a.direction_sigma_deg > 0.0))
+    throw input_error(
+        diagnostic{"", 0, 0, "--tolerance-s/--max-wait-s/--direction-sigma-deg", "", "expected values > 0"});
+}
+
+std::string read_whole(const std::string& path, const std::string& field) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw input_error(diagnostic{path, 0, 0, field, path, "cannot open the file; expected a readable file"});
+  std::ostringstream text;
+  text << f.rdbuf();
+  return text.str();
+}
+
+/// `--replay CONFIG FRAMES` (repeated): each array's effective config (its name and pose) and its recorded frame
+/// lines (an `earshot run` output), fused as if they had come through the broker in stamp order: a frame arrives
+/// at its own stamp, so the steps are those of a live run whose arrays share a clock, and nothing is late.
+int command_fuse_replay(const fuse_args& a, const std::atomic<bool>& stop) {
+  struct recorded {
+    double t_s;
+    std::size_t array;
+    std::string line, where;
+  };
+  std::vector<std::string> names, configs;
+  std::vector<recorded> frames;
+  for (const auto& [config, file] : a.replay) {
+    const std::string text = read_whole(config, "--replay");
+    const fuse::array_pose pose = fuse::pose_from_config_text(text, config);
+    if (std::find(names.begin(), names.end(), pose.name) != names.end())
+      throw input_error(diagnostic{config, 0, 0, "array.name", pose.name,
+                                   "another --replay config has this array name; expected one config per array"});
+    names.push_back(pose.name);
+    configs.push_back(text);
+    std::ifstream f(file);
+    if (!f) throw input_error(diagnostic{file, 0, 0, "--replay", file, "cannot open the file; expected JSON Lines"});
+    std::string line;
+    for (int n = 1; std::getline(f, line); ++n) {
+      if (line.find("\"type\":\"frame\"") == std::string::npos) continue;
+      const nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
+      if (j.is_discarded() || !j.contains("t") || !j["t"].is_number() || !std::isfinite(j["t"].get<double>()))
+        throw input_error(
+            diagnostic{file, n, 0, "t", "", "a frame line without a number t; expected earshot run's frame lines"});
+      frames.push_back({j["t"].get<double>(), names.size() - 1, std::move(line), file + ":" + std::to_string(n)});
+    }
+  }
+  if (!a.arrays.empty() && array_names(a.arrays) != names)
+    throw input_error(diagnostic{"", 0, 0, "--arrays", a.arrays,
+                                 "the --replay configs name other arrays; expected their array.name values in order, "
+                                 "or no --arrays"});
+  std::stable_sort(frames.begin(), frames.end(), [](const recorded& x, const recorded& y) { return x.t_s < y.t_s; });
+  fusion_session session(a, names, nullptr);
+  for (std::size_t i = 0; i < names.size(); ++i) session.config(i, configs[i], a.replay[i].first);
+  for (const auto& r : frames) {
+    if (stop.load()) break;
+    session.frame(r.array, r.line, r.where, r.t_s);
+    session.poll(r.t_s, {});
+  }
+  for (std::size_t i = 0; i < names.size(); ++i) session.end(i);
+  session.poll(std::numeric_limits<double>::infinity(), {});
+  session.finish(stop.load(), {{"replay", true}});
+  return 0;
+}
+
+}  // namespace
+
 int command_fuse(const fuse_args& a, const std::atomic<bool>& stop) {
+  check_fuse_options(a);
+  if (!a.replay.empty()) {
+    if (!a.mqtt.empty())
+      throw input_error(diagnostic{"", 0, 0, "--mqtt", a.mqtt,
+                                   "--replay fuses recorded frames from files; expected either --mqtt or --replay"});
+    return command_fuse_replay(a, stop);
+  }
+  if (a.mqtt.empty() || a.arrays.empty())
+    throw input_error(diagnostic{"", 0, 0, a.mqtt.empty() ? "--mqtt" : "--arrays", "",
+                                 "expected --mqtt URL --arrays a,b (or --replay CONFIG FRAMES per array)"});
   const std::vector<std::string> names = array_names(a.arrays);
 #ifndef EARSHOT_HAVE_MQTT
   (void)stop;
@@ -158,9 +403,6 @@ int command_fuse(const fuse_args& a, const std::atomic<bool>& stop) {
                                "and rebuild)"});
 #else
   const mqtt_url url = parse_mqtt_url(a.mqtt);
-  if (!(a.tolerance_s > 0.0) || !(a.max_wait_s > 0.0) || !(a.direction_sigma_deg > 0.0))
-    throw input_error(
-        diagnostic{"", 0, 0, "--tolerance-s/--max-wait-s/--direction-sigma-deg", "", "expected values > 0"});
   using clock = std::chrono::steady_clock;
   const auto t_start = clock::now();
   auto now_s = [&] { return std::chrono::duration<double>(clock::now() - t_start).count(); };
@@ -187,39 +429,14 @@ int command_fuse(const fuse_args& a, const std::atomic<bool>& stop) {
         arrived.notify_one();
       },
       a.cafile);
-
-  std::ofstream file;
-  std::ostream* out = &std::cout;
-  if (a.output != "-") {
-    file.open(a.output);
-    if (!file) throw runtime_failure("cannot create the output file " + a.output);
-    out = &file;
-  }
-  auto emit = [&](const nlohmann::json& j, const std::string& topic, int qos) {
-    const std::string line = j.dump();
-    *out << line << '\n';
-    out->flush();
-    if (!*out) throw runtime_failure("cannot write the output " + a.output);
+  fusion_session session(a, names, [&](const std::string& topic, const std::string& line, int qos) {
     client.publish(topic, line, qos, false);
+  });
+  auto extra = [&] {
+    return nlohmann::json{{"wall_seconds", round_to(now_s(), 1e-3)},
+                          {"mqtt_connected", client.connected()},
+                          {"mqtt_reconnections", client.reconnections()}};
   };
-
-  fuse::aligner_options ao;
-  ao.tolerance_s = a.tolerance_s;
-  ao.max_wait_s = a.max_wait_s;
-  fuse::aligner align(names, ao);
-  fuse::fuser_options fo;
-  fo.direction_sigma_deg = a.direction_sigma_deg;
-  fuse::fuser fusion(fo);
-
-  struct array_state {
-    std::optional<fuse::array_pose> pose;
-    std::uint64_t bad_lines = 0, without_config = 0;
-    bool warned_bad = false, warned_config = false;
-    samples stamp_offset, arrival_lag;
-  };
-  std::vector<array_state> state(names.size());
-  samples latency;
-  std::uint64_t fused_frames = 0, max_sources = 0;
   auto index_of = [&](const std::string& topic, std::string& kind) -> std::ptrdiff_t {
     for (std::size_t i = 0; i < names.size(); ++i) {
       const std::string prefix = "earshot/" + names[i] + "/";
@@ -229,37 +446,6 @@ int command_fuse(const fuse_args& a, const std::atomic<bool>& stop) {
       }
     }
     return -1;
-  };
-  auto stats = [&](bool final) {
-    nlohmann::json arrays = nlohmann::json::object();
-    for (std::size_t i = 0; i < names.size(); ++i) {
-      const auto& c = align.counts()[i];
-      const auto& s = state[i];
-      arrays[names[i]] = {{"frames", c.frames},
-                          {"used_frames", c.used},
-                          {"late_frames", c.late},
-                          {"overflow_frames", c.overflow},
-                          {"missing_steps", c.missing},
-                          {"bad_lines", s.bad_lines},
-                          {"frames_without_config", s.without_config},
-                          {"has_pose", s.pose ? nlohmann::json(s.pose->has_pose) : nlohmann::json(nullptr)},
-                          {"live", c.live},
-                          {"ended", c.ended},
-                          {"stamp_offset_ms_p50", s.stamp_offset.json(0.5, 1e3)},
-                          {"arrival_lag_ms_p50", s.arrival_lag.json(0.5, 1e3)},
-                          {"arrival_lag_ms_p99", s.arrival_lag.json(0.99, 1e3)}};
-    }
-    nlohmann::json j = {{"type", "stats"},
-                        {"final", final},
-                        {"fused_frames", fused_frames},
-                        {"max_sources", max_sources},
-                        {"latency_ms_p50", latency.json(0.5, 1e3)},
-                        {"latency_ms_p99", latency.json(0.99, 1e3)},
-                        {"wall_seconds", round_to(now_s(), 1e-3)},
-                        {"mqtt_connected", client.connected()},
-                        {"mqtt_reconnections", client.reconnections()},
-                        {"arrays", std::move(arrays)}};
-    emit(j, "earshot/fused/stats", 1);
   };
 
   double next_stats_s = 1.0;
@@ -274,72 +460,22 @@ int command_fuse(const fuse_args& a, const std::atomic<bool>& stop) {
       std::string kind;
       const std::ptrdiff_t i = index_of(m.topic, kind);
       if (i < 0) continue;
-      auto& s = state[static_cast<std::size_t>(i)];
-      const std::string& name = names[static_cast<std::size_t>(i)];
-      if (kind == "config") {
-        try {
-          s.pose = fuse::pose_from_config_text(m.payload, m.topic);
-          if (!s.pose->has_pose)
-            std::fprintf(stderr,
-                         "earshot fuse: array %s has no array.pose in its config: its world frame is taken to be its "
-                         "array frame\n",
-                         name.c_str());
-        } catch (const input_error& e) {
-          std::fprintf(stderr, "earshot fuse: the config of array %s at %s is not valid (%s); its frames are ignored\n",
-                       name.c_str(), m.topic.c_str(), e.problems().empty() ? "" : e.problems()[0].to_string().c_str());
-          s.pose.reset();
-        }
-      } else if (kind == "end") {
-        align.end(static_cast<std::size_t>(i));
-      } else if (kind == "frame") {
-        if (!s.pose) {
-          ++s.without_config;
-          if (!s.warned_config)
-            std::fprintf(stderr,
-                         "earshot fuse: frames of array %s but no config at earshot/%s/config yet (earshot run "
-                         "--mqtt publishes it, retained); they are ignored until it comes\n",
-                         name.c_str(), name.c_str());
-          s.warned_config = true;
-          continue;
-        }
-        const nlohmann::json j = nlohmann::json::parse(m.payload, nullptr, false);
-        std::string why;
-        const auto obs = j.is_discarded() ? std::nullopt : fuse::observations_from_frame(j, *s.pose, why);
-        if (!obs) {
-          ++s.bad_lines;
-          if (!s.warned_bad)
-            std::fprintf(stderr,
-                         "earshot fuse: %s: a message that is not a frame line (%s); such messages are counted "
-                         "as bad_lines\n",
-                         m.topic.c_str(), j.is_discarded() ? "not JSON" : why.c_str());
-          s.warned_bad = true;
-          continue;
-        }
-        align.push(static_cast<std::size_t>(i), *obs, m.arrival_s);
-      }
+      const auto k = static_cast<std::size_t>(i);
+      if (kind == "config")
+        session.config(k, m.payload, m.topic);
+      else if (kind == "end")
+        session.end(k);
+      else if (kind == "frame")
+        session.frame(k, m.payload, m.topic, m.arrival_s);
     }
-    for (const auto& st : align.poll(now_s())) {
-      const auto sources = fusion.step(st.t_s, st.frames, std::max(1, st.num_live));
-      emit(fuse::fused_json(st, sources), "earshot/fused/frame", 0);
-      ++fused_frames;
-      max_sources = std::max<std::uint64_t>(max_sources, sources.size());
-      latency.add(now_s() - st.last_arrival_s);
-      for (std::size_t k = 0; k < st.frames.size(); ++k)
-        for (std::size_t i = 0; i < names.size(); ++i)
-          if (names[i] == st.frames[k].array) {
-            state[i].stamp_offset.add(st.frames[k].t_s - st.t_s);
-            state[i].arrival_lag.add(st.arrival_s[k] - st.first_arrival_s);
-          }
-    }
+    session.poll(now_s(), now_s);
     if (now_s() >= next_stats_s) {
-      stats(false);
+      session.stats(false, extra());
       next_stats_s += 1.0;
     }
-    if (a.until_end && align.finished()) break;
+    if (a.until_end && session.finished()) break;
   }
-  stats(true);
-  emit({{"type", "end"}, {"reason", stop.load() ? "interrupted" : "end_of_input"}, {"fused_frames", fused_frames}},
-       "earshot/fused/end", 1);
+  session.finish(stop.load(), extra());
   client.flush(2.0);
   return 0;
 #endif

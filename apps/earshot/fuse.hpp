@@ -5,6 +5,8 @@
 
 #include <atomic>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "earshot/sim/scene.hpp"
 
@@ -14,6 +16,8 @@ struct fuse_args {
   std::string mqtt, arrays, output = "-", cafile;
   double tolerance_s = 0.05, max_wait_s = 0.5, direction_sigma_deg = 3.0;
   bool until_end = false;
+  /// --replay CONFIG FRAMES, per array: fuse recorded runs from files instead of a broker.
+  std::vector<std::pair<std::string, std::string>> replay;
 };
 
 int command_fuse(const fuse_args& a, const std::atomic<bool>& stop);

@@ -130,8 +130,11 @@ int main(int argc, char** argv) {
   fuse_args fuse;
   auto* fuse_cmd =
       app.add_subcommand("fuse", "Fuse several arrays' tracks from an MQTT broker into world positions (docs/fuse.md)");
-  fuse_cmd->add_option("--mqtt", fuse.mqtt, "MQTT broker: mqtt://host[:port] or mqtts://host[:port]")->required();
-  fuse_cmd->add_option("--arrays", fuse.arrays, "The arrays' names (array.name), comma-separated: a,b[,c]")->required();
+  fuse_cmd->add_option("--mqtt", fuse.mqtt, "MQTT broker: mqtt://host[:port] or mqtts://host[:port]");
+  fuse_cmd->add_option("--arrays", fuse.arrays, "The arrays' names (array.name), comma-separated: a,b[,c]");
+  fuse_cmd->add_option("--replay", fuse.replay,
+                       "Instead of a broker: an array's config and its recorded frames (earshot run's JSON Lines), "
+                       "CONFIG FRAMES, once per array");
   fuse_cmd->add_option("--output", fuse.output, "JSON Lines output file, - for standard output")->capture_default_str();
   fuse_cmd->add_option("--mqtt-cafile", fuse.cafile, "mqtts: CA certificates (PEM) to trust (default: the system's)");
   fuse_cmd->add_option("--tolerance-s", fuse.tolerance_s, "Largest stamp difference of frames fused together (s)")

@@ -157,6 +157,37 @@ std::vector<fused_source> fuser::step(double t_s, const std::vector<array_observ
     assigned[k].push_back(i);
   }
 
+  // 2b. Ghosts. Two sources each seen by one array only (A by the first, B by the second) leave two rays, the
+  // second array's towards A and the first's towards B, that cross at a point where no source is: a source made
+  // there explains them with no residual, and once made it keeps them. When every ray of a source passes within
+  // the gate of another source that lacks that ray's array, one different source per ray, the sources that
+  // remain explain the same rays with one source fewer: the rays move there and the source left without rays
+  // ends (docs/fuse.md "Ghosts").
+  for (std::size_t g = 0; g < tracks_.size(); ++g) {
+    if (assigned[g].size() < 2) continue;
+    std::vector<std::size_t> target(assigned[g].size(), tracks_.size());
+    bool all = true;
+    for (std::size_t m = 0; m < assigned[g].size() && all; ++m) {
+      const std::size_t i = assigned[g][m];
+      double best = opt_.gate * opt_.gate;
+      for (std::size_t k = 0; k < tracks_.size(); ++k) {
+        if (k == g || has_array(k, obs[i].frame) || !tracks_[k].confirmed ||
+            std::find(target.begin(), target.end(), k) != target.end())
+          continue;
+        const double r2 = residual2(obs[i].b, xp[k], &pp[k]);
+        if (r2 < best) {
+          best = r2;
+          target[m] = k;
+        }
+      }
+      all = target[m] < tracks_.size();
+    }
+    if (!all) continue;
+    for (std::size_t m = 0; m < assigned[g].size(); ++m) assigned[target[m]].push_back(assigned[g][m]);
+    assigned[g].clear();
+    tracks_[g].members.clear();
+  }
+
   // 3. Update the sources that got rays: least squares of the rays and the prediction.
   for (std::size_t k = 0; k < tracks_.size(); ++k) {
     if (assigned[k].empty()) continue;

@@ -256,7 +256,8 @@ TEST(fuse, an_array_cut_from_the_broker_for_5_s_is_bridged_and_taken_back) {
   const std::string out = dir + "/cut.jsonl", err = dir + "/cut.err";
   fs::remove(out);
   const pid_t fuse = start_fuse(b, out, err);
-  const pid_t left = start_run(dir, "left", b.url(), true, "cut_"), right = start_run(dir, "right", r.url(), true, "cut_");
+  const pid_t left = start_run(dir, "left", b.url(), true, "cut_"),
+              right = start_run(dir, "right", r.url(), true, "cut_");
   std::this_thread::sleep_for(4s);
   r.cut();
   const auto cut_at = std::chrono::steady_clock::now();
@@ -304,6 +305,69 @@ TEST(fuse, an_array_cut_from_the_broker_for_5_s_is_bridged_and_taken_back) {
     if (j["type"] == "stats") final_stats = j;
   EXPECT_GT(final_stats["arrays"]["right"]["missing_steps"].get<int>(), 60);
   EXPECT_EQ(final_stats["arrays"]["left"]["missing_steps"].get<int>(), 0);
+}
+
+// The scene (scenes/fusion/two_arrays.scene: a 7 x 6 x 3 m room, RT60 0.5 s, two ROMAN heads 3.5 m
+// apart, one talker walking and one standing, both speech), both arrays run from their files and fused by
+// `earshot fuse --replay` (no broker: the frames arrive in stamp order, so the result is the same in every run),
+// scored against the world truth. The bounds are the targets (median 0.25 m, p90 0.5 m, no id switch) with
+// a detection floor (measured 0.945, docs/ACCURACY.md). The replay is deterministic: a change that moves these
+// figures changes the fusion or the arrays' own tracks.
+TEST(fuse, replay_of_two_talkers_in_a_room_meets_the_targets) {
+  const std::string dir = fuse_artifacts + "/replay";
+  fs::create_directories(dir);
+  const std::string bin = EARSHOT_BINARY;
+  ASSERT_EQ(run_command(bin + " simulate --config " + EARSHOT_SOURCE_DIR + "/configs/roman.conf --scene " +
+                        EARSHOT_SOURCE_DIR + "/scenes/fusion/two_arrays.scene --output " + dir + "/two.wav --truth " +
+                        dir + "/truth.json 2> " + dir + "/simulate.err"),
+            0)
+      << read_text(dir + "/simulate.err");
+  for (const std::string side : {"left", "right"})
+    ASSERT_EQ(run_command(bin + " run --config " + dir + "/two_" + side + ".conf --input " + dir + "/two_" + side +
+                          ".wav --output " + dir + "/" + side + ".jsonl 2> " + dir + "/" + side + ".err"),
+              0)
+        << read_text(dir + "/" + side + ".err");
+  const std::string replay = " --replay " + dir + "/two_left.conf " + dir + "/left.jsonl --replay " + dir +
+                             "/two_right.conf " + dir + "/right.jsonl";
+  ASSERT_EQ(run_command(bin + " fuse" + replay + " --output " + dir + "/fused.jsonl 2> " + dir + "/fuse.err"), 0)
+      << read_text(dir + "/fuse.err");
+  // Every frame of both arrays was used, none late, and the last lines are the final stats and the end.
+  std::vector<nlohmann::json> lines;
+  {
+    std::istringstream in(read_text(dir + "/fused.jsonl"));
+    for (std::string l; std::getline(in, l);) lines.push_back(nlohmann::json::parse(l));
+  }
+  ASSERT_GE(lines.size(), 2u);
+  EXPECT_EQ(lines.back()["type"], "end");
+  const auto& st = lines[lines.size() - 2];
+  ASSERT_EQ(st["type"], "stats");
+  EXPECT_EQ(st["fused_frames"], 400);
+  for (const std::string side : {"left", "right"}) {
+    EXPECT_EQ(st["arrays"][side]["frames"], 400) << side;
+    EXPECT_EQ(st["arrays"][side]["used_frames"], 400) << side;
+    EXPECT_EQ(st["arrays"][side]["late_frames"], 0) << side;
+  }
+  ASSERT_EQ(run_command(bin + " eval --truth " + dir + "/truth.json --estimates " + dir + "/fused.jsonl --json > " +
+                        dir + "/fused.eval.json"),
+            0);
+  const auto ev = nlohmann::json::parse(read_text(dir + "/fused.eval.json"));
+  std::printf("replayed fusion: median %.3f m, p90 %.3f m, detection %.3f, id switches %d\n",
+              ev["median_m"].get<double>(), ev["p90_m"].get<double>(), ev["detection_share"].get<double>(),
+              ev["id_switches"].get<int>());
+  EXPECT_LE(ev["median_m"].get<double>(), 0.25);
+  EXPECT_LE(ev["p90_m"].get<double>(), 0.5);
+  EXPECT_GE(ev["detection_share"].get<double>(), 0.9);
+  EXPECT_EQ(ev["id_switches"], 0);
+
+  // Bad use: --replay and --mqtt together, a config or frames file that is not there: exit 2, naming it.
+  EXPECT_EQ(WEXITSTATUS(run_command(bin + " fuse --mqtt mqtt://127.0.0.1:1" + replay + " --output /dev/null 2> " + dir +
+                                    "/both.err")),
+            2);
+  EXPECT_NE(read_text(dir + "/both.err").find("--replay"), std::string::npos) << read_text(dir + "/both.err");
+  EXPECT_EQ(WEXITSTATUS(run_command(bin + " fuse --replay " + dir + "/two_left.conf " + dir +
+                                    "/absent.jsonl --output /dev/null 2> " + dir + "/absent.err")),
+            2);
+  EXPECT_NE(read_text(dir + "/absent.err").find("absent.jsonl"), std::string::npos) << read_text(dir + "/absent.err");
 }
 
 }  // namespace

@@ -176,6 +176,49 @@ TEST(fuse_fuser, a_missing_array_is_bridged_and_rejoins) {
   }
 }
 
+// Two talkers, each array's tracker then loses one of them (a sees only s1, b only s2), and new tracks come
+// back off-target (a towards s2 but 25 degrees off, b towards s1 but 25 degrees off): their rays cross far from
+// both talkers and start a source there. Then those tracks settle on their talkers: their rays still cross at
+// that point (the ghost), but each passes its own talker, which lacks that array. The rays must go to the
+// talkers and the ghost must end: two sources, each fused from both arrays (docs/fuse.md "Ghosts").
+TEST(fuse_fuser, a_ghost_at_two_crossing_rays_gives_them_back_to_the_talkers) {
+  world w;
+  w.noise_deg = 0.5;
+  fuser f;
+  const vec3 s1{2.0, 3.8, 1.6}, s2{6.0, 3.0, 1.5};
+  auto off = [&](vec3 origin, vec3 src, long long id, double deg) {  // turned in azimuth by deg
+    observation o = w.see(origin, src, id);
+    const double c = std::cos(deg_to_rad(deg)), s = std::sin(deg_to_rad(deg));
+    o.direction = {c * o.direction.x - s * o.direction.y, s * o.direction.x + c * o.direction.y, o.direction.z};
+    return o;
+  };
+  std::vector<fused_source> out;
+  bool ghost_seen = false;
+  for (int k = 0; k < 240; ++k) {
+    const double t = 0.05 * k;
+    std::vector<array_observations> frames;
+    if (k < 40) {  // both arrays see both talkers
+      frames = {{"a", t, {w.see(w.a, s1, 1), w.see(w.a, s2, 2)}}, {"b", t, {w.see(w.b, s1, 1), w.see(w.b, s2, 2)}}};
+    } else if (k < 60) {  // each array keeps one talker
+      frames = {{"a", t, {w.see(w.a, s1, 1)}}, {"b", t, {w.see(w.b, s2, 2)}}};
+    } else if (k < 100) {  // new tracks, off-target, settling on their talkers over 1 s
+      const double deg = k < 70 ? 25.0 : 25.0 * (100 - k) / 30.0;
+      frames = {{"a", t, {w.see(w.a, s1, 1), off(w.a, s2, 3, deg)}},
+                {"b", t, {w.see(w.b, s2, 2), off(w.b, s1, 3, -deg)}}};
+    } else {  // on their talkers
+      frames = {{"a", t, {w.see(w.a, s1, 1), w.see(w.a, s2, 3)}}, {"b", t, {w.see(w.b, s2, 2), w.see(w.b, s1, 3)}}};
+    }
+    out = f.step(t, frames, 2);
+    if (k >= 60 && k < 100 && out.size() == 3) ghost_seen = true;
+  }
+  EXPECT_TRUE(ghost_seen) << "the scenario no longer makes a source at the crossing of the off-target rays";
+  ASSERT_EQ(out.size(), 2u);
+  for (const auto& s : out) {
+    EXPECT_LT(std::min(norm(s.position - s1), norm(s.position - s2)), 0.3);
+    EXPECT_EQ(s.arrays, (std::vector<std::string>{"a", "b"}));
+  }
+}
+
 TEST(fuse_aligner, frames_are_matched_by_stamp_and_late_ones_dropped) {
   aligner al({"a", "b"}, {0.05, 0.5, 100});
   // b's clock is 20 ms ahead; frames arrive interleaved.
