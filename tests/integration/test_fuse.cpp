@@ -11,6 +11,7 @@
 #include <poll.h>
 #include <sys/socket.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <cstring>
@@ -339,6 +340,20 @@ TEST(fuse, replay_of_two_talkers_in_a_room_meets_the_targets) {
   }
   ASSERT_GE(lines.size(), 2u);
   EXPECT_EQ(lines.back()["type"], "end");
+  // Both sources are talkers: every fused source carries the arrays' speech probability, and it says speech
+  // (measured: mean 0.98, 10th percentile 0.92).
+  std::vector<double> speech;
+  std::size_t sources = 0;
+  for (const auto& j : lines)
+    if (j["type"] == "fused")
+      for (const auto& src : j["sources"]) {
+        ++sources;
+        if (src["speech"].is_number()) speech.push_back(src["speech"].get<double>());
+      }
+  ASSERT_GT(sources, 400u);
+  EXPECT_EQ(speech.size(), sources) << "fused sources without a speech probability";
+  std::sort(speech.begin(), speech.end());
+  EXPECT_GE(speech[speech.size() / 10], 0.8);
   const auto& st = lines[lines.size() - 2];
   ASSERT_EQ(st["type"], "stats");
   EXPECT_EQ(st["fused_frames"], 400);
