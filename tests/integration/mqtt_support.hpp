@@ -75,7 +75,8 @@ class broker {
     for (int attempt = 0; attempt < 5 && pid_ <= 0; ++attempt) {
       if (port_ == 0 || attempt > 0) port_ = free_port();
       const std::string conf = artifacts + "/" + name_ + ".conf";
-      std::ofstream(conf) << "listener " << port_ << " 127.0.0.1\nallow_anonymous true\npersistence false\n";
+      std::ofstream(conf) << "listener " << port_
+                          << " 127.0.0.1\nallow_anonymous true\npersistence false\nset_tcp_nodelay true\n";
       pid_ = spawn({broker_binary, "-c", conf}, "/dev/null", artifacts + "/" + name_ + ".broker.log");
       for (int i = 0; i < 200; ++i) {
         const int fd = connect_to(port_);
