@@ -30,9 +30,42 @@ peak_refiner::peak_refiner(const settings&, const sphere_grid& grid) : grid_(gri
   // Neighbouring directions of a depth-d icosphere are about 63.4 / 2^d degrees apart.
   const double spacing = 63.4 / std::pow(2.0, std::log2(std::sqrt((grid.points_per_sphere() - 2) / 10.0)));
   step_deg_ = spacing / 4.0;
+  u_min_ = 1.0 / *hi;
+  u_max_ = 1.0 / *lo;
 }
 
-refined_peak peak_refiner::refine(const srp_beamformer& beam, std::size_t peak_index) const noexcept {
+void peak_refiner::distance_interval(const srp_beamformer& beam, vec3 dir, double r, float floor,
+                                     refined_peak& out) const noexcept {
+  // Walk outwards in u = 1/r from the maximum, in steps of the sampling, while the energy stays above the floor;
+  // the edge is placed between the last sample above and the first below by linear interpolation.
+  const double u0 = 1.0 / r, step = (u_max_ - u_min_) / (distance_samples - 1);
+  const float top = beam.energy_at(r * dir);
+  auto edge = [&](double sign) {
+    double prev_u = u0;
+    float prev_e = top;
+    for (int k = 1; k <= distance_samples; ++k) {
+      double u = u0 + sign * k * step;
+      const bool last = sign < 0 ? u <= u_min_ : u >= u_max_;
+      if (last) u = sign < 0 ? u_min_ : u_max_;
+      const float e = beam.energy_at((1.0 / u) * dir);
+      if (e < floor) {
+        const double f = prev_e > e ? (prev_e - floor) / static_cast<double>(prev_e - e) : 0.0;
+        return prev_u + std::clamp(f, 0.0, 1.0) * (u - prev_u);
+      }
+      if (last) return u;
+      prev_u = u;
+      prev_e = e;
+    }
+    return prev_u;
+  };
+  const double lo = edge(-1.0), hi = edge(1.0);
+  // At least a quarter of a sample step: the sampling's own resolution.
+  out.inverse_distance_sigma = std::max(0.5 * (hi - lo), 0.25 * step);
+  out.distance_sigma_m = std::min(r * r * out.inverse_distance_sigma, 1.0 / u_min_);
+}
+
+refined_peak peak_refiner::refine(const srp_beamformer& beam, std::size_t peak_index,
+                                  float noise_sigma) const noexcept {
   vec3 dir = grid_.directions()[grid_.direction_of(peak_index)];
   double r = grid_.radii()[grid_.sphere_of(peak_index)];
   float best = beam.energy_at(r * dir);
@@ -58,6 +91,20 @@ refined_peak peak_refiner::refine(const srp_beamformer& beam, std::size_t peak_i
       if (e > best) best = e, r = cand;
     }
   }
+  // Between the candidate distances: the vertex of the parabola in u = 1/r through three energies about the
+  // maximum, half a distance sample apart (the energy is close to quadratic in u near its maximum).
+  {
+    const double u0 = 1.0 / r, h = 0.5 * (u_max_ - u_min_) / (distance_samples - 1);
+    if (u0 - h > u_min_ && u0 + h < u_max_) {
+      const double em = beam.energy_at((1.0 / (u0 - h)) * dir), ep = beam.energy_at((1.0 / (u0 + h)) * dir);
+      const double curve = em - 2.0 * best + ep;
+      if (curve < 0 && std::isfinite(curve)) {
+        const double u = u0 + std::clamp(0.5 * h * (em - ep) / curve, -h, h);
+        const float e = beam.energy_at((1.0 / u) * dir);
+        if (e >= best) best = e, r = 1.0 / u;
+      }
+    }
+  }
   refined_peak out;
   out.position = r * dir;
   out.energy = best;
@@ -71,6 +118,10 @@ refined_peak peak_refiner::refine(const srp_beamformer& beam, std::size_t peak_i
     if (c > best_dot) best_dot = c, direction = k;
   }
   out.grid_index = sphere * grid_.points_per_sphere() + direction;
+  if (noise_sigma > 0 && std::isfinite(noise_sigma) && std::isfinite(best))
+    distance_interval(beam, dir, r, best - static_cast<float>(distance_noise_level) * noise_sigma, out);
+  else
+    out.inverse_distance_sigma = u_max_ - u_min_, out.distance_sigma_m = 1.0 / u_min_;
   return out;
 }
 

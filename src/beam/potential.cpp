@@ -28,17 +28,18 @@ void potential_finder::process(srp_beamformer& beam, const energy_map& map, cons
                                const activity_result& activity, potential_set& out) noexcept {
   const float sigma = map.noise_sigma;
   const auto threshold = static_cast<float>(std::max(threshold_, floor_ratio_ * activity.floor));
-  auto add = [&](vec3 position, float energy) {
+  auto add = [&](vec3 position, float energy, double inverse_distance_sigma) {
     potential_source& p = out.items[static_cast<std::size_t>(out.count)];
     p.position = position;
     p.energy = energy;
+    p.inverse_distance_sigma = inverse_distance_sigma;
     p.snr = sigma > 0.0f && std::isfinite(energy) ? energy / sigma : 0.0f;
     p.probability = source_probability(p.snr, threshold);
     p.novelty = out.count == 0 ? 1.0f : source_probability(p.snr, secondary_factor * threshold);
     ++out.count;
   };
   out.count = 0;
-  add(first.position, first.energy);
+  add(first.position, first.energy, first.inverse_distance_sigma);
   if (count_ == 1 || out.items[0].probability < stop_probability) return;
 
   // Frequency domain: zero the found source's lags and recompute. Otherwise: mask directions on a copy.
@@ -66,7 +67,7 @@ void potential_finder::process(srp_beamformer& beam, const energy_map& map, cons
         if (masked_[grid_.direction_of(p)] != 0) scratch_.values[p] = -1e30f;
       pk = find_peak(scratch_);
     }
-    refined_peak rp = refiner_.refine(beam, pk.index);
+    refined_peak rp = refiner_.refine(beam, pk.index, sigma);
     if (!suppressing) {
       // The refinement climbs the unmasked map: a grid maximum just outside a mask can climb back towards an
       // earlier source. Then the grid point itself is the maximum found.
@@ -78,7 +79,7 @@ void potential_finder::process(srp_beamformer& beam, const energy_map& map, cons
           break;
         }
     }
-    add(rp.position, rp.energy);
+    add(rp.position, rp.energy, rp.inverse_distance_sigma);
     if (out.items[static_cast<std::size_t>(q)].probability < stop_probability) break;
     found = rp.position;
     if (suppressing && q + 1 < count_) suppressing = beam.suppress(found, suppress_samples_);

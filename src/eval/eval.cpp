@@ -133,14 +133,29 @@ std::size_t nearest_radius(const std::vector<double>& radii, double d) {
   return best;
 }
 
+/// Distance errors of the frames that carry a distance_sigma, with those sigmas.
+struct sigma_set {
+  std::vector<double> sigma;
+  std::size_t within_1 = 0, within_2 = 0;
+  void add(const std::optional<double>& s, double err) {
+    if (!s) return;
+    sigma.push_back(*s);
+    within_1 += err <= *s;
+    within_2 += err <= 2 * *s;
+  }
+  distance_coverage summary() const;
+};
+
 struct sample_set {
   std::vector<double> deg, dist;
   std::size_t sphere_hits = 0, settle_skipped = 0;
+  sigma_set sigmas;
 
-  void add(vec3 est, vec3 truth, double err_deg, const std::vector<double>& radii) {
+  void add(const io::point& est, vec3 truth, double err_deg, const std::vector<double>& radii) {
     deg.push_back(err_deg);
-    const double de = norm(est), dt = norm(truth);
+    const double de = norm(est.p), dt = norm(truth);
     dist.push_back(std::abs(de - dt));
+    sigmas.add(est.distance_sigma, std::abs(de - dt));
     if (!radii.empty() && nearest_radius(radii, de) == nearest_radius(radii, dt)) ++sphere_hits;
   }
 };
@@ -150,6 +165,16 @@ using detail::quantile_sorted;
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return quantile_sorted(v, 0.5);
+}
+
+distance_coverage sigma_set::summary() const {
+  distance_coverage c;
+  c.count = sigma.size();
+  if (c.count == 0) return c;
+  c.median_sigma_m = median(sigma);
+  c.within_1_sigma = static_cast<double>(within_1) / static_cast<double>(c.count);
+  c.within_2_sigma = static_cast<double>(within_2) / static_cast<double>(c.count);
+  return c;
 }
 
 error_summary summarize(const sample_set& s, const std::vector<double>& radii) {
@@ -167,6 +192,7 @@ error_summary summarize(const sample_set& s, const std::vector<double>& radii) {
   e.within_10_deg = static_cast<double>(within) / n;
   e.median_distance_error_m = median(s.dist);
   if (!radii.empty()) e.right_sphere = static_cast<double>(s.sphere_hits) / n;
+  e.distance = s.sigmas.summary();
   return e;
 }
 
@@ -194,7 +220,8 @@ track_report score_tracks(const truth_data& td, const io::run_output& run, const
   out.ospa_cutoff_deg = opt.ospa_cutoff_deg;
   out.ospa_order = opt.ospa_order;
   const std::size_t num_sources = td.sources.size();
-  std::vector<std::vector<double>> errors(num_sources);
+  std::vector<std::vector<double>> errors(num_sources), distance_errors(num_sources);
+  std::vector<sigma_set> sigmas(num_sources);
   std::vector<std::optional<long long>> last_id(num_sources);
   out.sources.resize(num_sources);
   for (std::size_t s = 0; s < num_sources; ++s) out.sources[s].id = td.sources[s].id;
@@ -271,6 +298,10 @@ track_report score_tracks(const truth_data& td, const io::run_output& run, const
       if (settling) continue;
       ++sc.tracked_frames;
       errors[s].push_back(dist[a][static_cast<std::size_t>(assign[a])]);
+      const io::point& at = f.tracks[static_cast<std::size_t>(assign[a])].at;
+      const double derr = std::abs(norm(at.p) - norm(truth_at[a]));
+      distance_errors[s].push_back(derr);
+      sigmas[s].add(at.distance_sigma, derr);
     }
   }
   for (std::size_t s = 0; s < num_sources; ++s) {
@@ -280,6 +311,8 @@ track_report score_tracks(const truth_data& td, const io::run_output& run, const
     std::sort(errors[s].begin(), errors[s].end());
     sc.median_deg = quantile_sorted(errors[s], 0.5);
     sc.p90_deg = quantile_sorted(errors[s], 0.9);
+    if (!distance_errors[s].empty()) sc.median_distance_error_m = median(distance_errors[s]);
+    sc.distance = sigmas[s].summary();
   }
   out.distinct_tracks = all_ids.size();
   for (long long id : all_ids)
@@ -309,7 +342,7 @@ report score(const truth_data& td, const io::run_output& run, const options& opt
   r.estimate_settle_s = w.estimate_settle_s;
   r.frames = run.frames.size();
   std::size_t detected = 0, false_active = 0;
-  sample_set peak, estimate;
+  sample_set peak, estimate, refined;
   std::vector<const truth_source*> active;
   for (const io::frame_line& f : run.frames) {
     active.clear();
@@ -331,7 +364,15 @@ report score(const truth_data& td, const io::run_output& run, const options& opt
         ++peak.settle_skipped;
       } else {
         const match b = best_match(active, f.peak->p, f.t_s, m);
-        peak.add(f.peak->p, b.truth, b.err, opt.radii_m);
+        peak.add(*f.peak, b.truth, b.err, opt.radii_m);
+      }
+    }
+    if (f.refined) {
+      if (st.peak) {
+        ++refined.settle_skipped;
+      } else {
+        const match b = best_match(active, f.refined->p, f.t_s, m);
+        refined.add(*f.refined, b.truth, b.err, opt.radii_m);
       }
     }
     if (f.estimate) {
@@ -339,7 +380,7 @@ report score(const truth_data& td, const io::run_output& run, const options& opt
         ++estimate.settle_skipped;
       } else {
         const match b = best_match(active, f.estimate->p, f.t_s, m);
-        estimate.add(f.estimate->p, b.truth, b.err, opt.radii_m);
+        estimate.add(*f.estimate, b.truth, b.err, opt.radii_m);
       }
     }
   }
@@ -349,6 +390,7 @@ report score(const truth_data& td, const io::run_output& run, const options& opt
     r.false_activity = static_cast<double>(false_active) / static_cast<double>(r.truth_silent_frames);
   r.peak = summarize(peak, opt.radii_m);
   r.estimate = summarize(estimate, opt.radii_m);
+  r.refined = summarize(refined, opt.radii_m);
   r.tracks = score_tracks(td, run, opt, w, m);
   return r;
 }
@@ -404,11 +446,11 @@ std::vector<position_row> per_position(const nlohmann::json& truth, std::istream
     const settle_state st = settled_out(td.all_changes, f.t_s, w);
     if (f.peak && !st.peak) {
       const match b = best_match(only, f.peak->p, f.t_s, m);
-      peaks[seg].add(f.peak->p, b.truth, b.err, {});
+      peaks[seg].add(*f.peak, b.truth, b.err, {});
     }
     if (f.estimate && !st.estimate) {
       const match b = best_match(only, f.estimate->p, f.t_s, m);
-      estimates[seg].add(f.estimate->p, b.truth, b.err, {});
+      estimates[seg].add(*f.estimate, b.truth, b.err, {});
     }
   }
 

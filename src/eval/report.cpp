@@ -17,6 +17,14 @@ json number_or_null(double v, bool valid = true) { return valid && std::isfinite
 
 json number_or_null(const std::optional<double>& v) { return v ? number_or_null(*v) : json(nullptr); }
 
+json coverage_json(const distance_coverage& c) {
+  const bool any = c.count > 0;
+  return json{{"count", c.count},
+              {"median_sigma_m", number_or_null(c.median_sigma_m, any)},
+              {"within_1_sigma", number_or_null(c.within_1_sigma, any)},
+              {"within_2_sigma", number_or_null(c.within_2_sigma, any)}};
+}
+
 json summary_json(const error_summary& s) {
   const bool any = s.count > 0;
   return json{{"count", s.count},
@@ -25,7 +33,8 @@ json summary_json(const error_summary& s) {
               {"p90_deg", number_or_null(s.p90_deg, any)},
               {"within_10_deg", number_or_null(s.within_10_deg, any)},
               {"median_distance_error_m", number_or_null(s.median_distance_error_m, any)},
-              {"right_sphere", number_or_null(s.right_sphere, any && s.right_sphere >= 0)}};
+              {"right_sphere", number_or_null(s.right_sphere, any && s.right_sphere >= 0)},
+              {"distance_sigma", coverage_json(s.distance)}};
 }
 
 using text::fmt;
@@ -51,8 +60,8 @@ std::string rate_line(const char* name, double rate, std::size_t total, const ch
   std::string s = std::string(name) + ": ";
   if (total == 0) return s + "- (no " + what + " frames)\n";
   const auto hits = static_cast<long long>(std::llround(rate * static_cast<double>(total)));
-  return s + fmt("%.1f", 100.0 * rate) + " % (" + std::to_string(hits) + " of " + std::to_string(total) + " " +
-         what + " frames)\n";
+  return s + fmt("%.1f", 100.0 * rate) + " % (" + std::to_string(hits) + " of " + std::to_string(total) + " " + what +
+         " frames)\n";
 }
 
 json tracks_json(const track_report& t) {
@@ -65,6 +74,8 @@ json tracks_json(const track_report& t) {
                            {"detection_rate", number_or_null(s.detection_rate, s.active_frames > 0)},
                            {"median_deg", number_or_null(s.median_deg, any)},
                            {"p90_deg", number_or_null(s.p90_deg, any)},
+                           {"median_distance_error_m", number_or_null(s.median_distance_error_m, any)},
+                           {"distance_sigma", coverage_json(s.distance)},
                            {"id_switches", s.id_switches},
                            {"track_ids", s.track_ids}});
   }
@@ -91,8 +102,8 @@ std::string tracks_table(const track_report& t) {
     std::string ids;
     for (long long id : src.track_ids) ids += (ids.empty() ? "" : ",") + std::to_string(id);
     s += pad_right(std::to_string(src.id), 10) + pad_left(std::to_string(src.active_frames), 8);
-    s += pad_left(cell(src.active_frames > 0 ? std::optional<double>(100.0 * src.detection_rate) : std::nullopt,
-                       "%.1f"), 11);
+    s += pad_left(
+        cell(src.active_frames > 0 ? std::optional<double>(100.0 * src.detection_rate) : std::nullopt, "%.1f"), 11);
     s += pad_left(cell(any ? std::optional<double>(src.median_deg) : std::nullopt, "%.2f"), 12);
     s += pad_left(cell(any ? std::optional<double>(src.p90_deg) : std::nullopt, "%.2f"), 10);
     s += pad_left(std::to_string(src.id_switches), 13) + "  " + (ids.empty() ? "-" : ids) + "\n";
@@ -125,6 +136,7 @@ nlohmann::json report::to_json() const {
               {"estimate_settle_s", number_or_null(estimate_settle_s)},
               {"peak", summary_json(peak)},
               {"estimate", summary_json(estimate)},
+              {"refined", summary_json(refined)},
               {"tracks", tracks_json(tracks)}};
 }
 
@@ -136,11 +148,19 @@ std::string report::to_table() const {
        pad_left("<=10 deg %", 12) + pad_left("median dist err m", 20) + pad_left("right sphere %", 16) + "\n";
   s += summary_row("peak", peak);
   s += summary_row("estimate", estimate);
+  s += summary_row("refined", refined);
+  for (const auto& [name, c] :
+       {std::pair<const char*, const distance_coverage&>{"estimate", estimate.distance}, {"refined", refined.distance}})
+    if (c.count > 0)
+      s += std::string("distance sigma, ") + name + ": median " + fmt("%.3f", c.median_sigma_m) +
+           " m; error within 1 / 2 sigma in " + fmt("%.1f", 100.0 * c.within_1_sigma) + " / " +
+           fmt("%.1f", 100.0 * c.within_2_sigma) + " % of " + std::to_string(c.count) + " frames\n";
   s += rate_line("detection rate", detection_rate, truth_active_frames, "truth-active");
   s += rate_line("false activity", false_activity, truth_silent_frames, "truth-silent");
-  s += "frames: " + std::to_string(frames) + "; not scored near a change of position: " +
-       std::to_string(peak.settle_skipped) + " peak (window " + fmt("%.3f", peak_settle_s) + " s), " +
-       std::to_string(estimate.settle_skipped) + " estimate (settle " + fmt("%.3f", estimate_settle_s) + " s)\n";
+  s += "frames: " + std::to_string(frames) +
+       "; not scored near a change of position: " + std::to_string(peak.settle_skipped) + " peak (window " +
+       fmt("%.3f", peak_settle_s) + " s), " + std::to_string(estimate.settle_skipped) + " estimate (settle " +
+       fmt("%.3f", estimate_settle_s) + " s)\n";
   s += tracks_table(tracks);
   return s;
 }

@@ -92,13 +92,21 @@ nlohmann::json frame_json(const frame_result& r, const sector_mapper* maps, cons
   j["peak"] = std::move(peak);
   nlohmann::json refined = located_json(r.refined, world);
   refined["energy"] = round_to(r.refined_energy, 1e-5);
+  refined["distance_sigma"] = round_to(r.refined_distance_sigma, 1e-4);
   j["refined"] = std::move(refined);
-  j["estimate"] = r.has_estimate ? located_json(r.estimate, world) : nlohmann::json(nullptr);
+  if (r.has_estimate) {
+    nlohmann::json estimate = located_json(r.estimate, world);
+    estimate["distance_sigma"] = round_to(r.estimate_distance_sigma, 1e-4);
+    j["estimate"] = std::move(estimate);
+  } else {
+    j["estimate"] = nullptr;
+  }
   nlohmann::json tracks = nlohmann::json::array();
   for (int i = 0; i < r.tracks.count; ++i) {
     const track& t = r.tracks.items[static_cast<std::size_t>(i)];
     nlohmann::json jt = located_json(t.position, world);
     jt["id"] = t.id;
+    jt["distance_sigma"] = round_to(t.distance_sigma_m, 1e-4);
     jt["vx"] = round_to(t.velocity_m_s.x, 1e-3);
     jt["vy"] = round_to(t.velocity_m_s.y, 1e-3);
     jt["vz"] = round_to(t.velocity_m_s.z, 1e-3);

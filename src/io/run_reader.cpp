@@ -85,6 +85,14 @@ bool read_point(const place& at, const json& v, const std::string& key, bool wit
     else
       ok = false;
   }
+  if (const json* sv = find(v, "distance_sigma"); sv && !sv->is_null()) {
+    if (finite(*sv) && sv->get<double>() >= 0)
+      out.distance_sigma = sv->get<double>();
+    else {
+      at.add(key + ".distance_sigma", sv, "expected a number >= 0 (m, one standard deviation of the distance)");
+      ok = false;
+    }
+  }
   if (!ok) return false;
   if (got[0] && got[1] && got[2]) {
     out.p = {*got[0], *got[1], *got[2]};

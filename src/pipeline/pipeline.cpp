@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 #include "earshot/pipeline/pipeline.hpp"
 
+#include <algorithm>
 #include <chrono>
 
 namespace earshot {
@@ -48,6 +49,8 @@ pipeline::pipeline(const settings& s)
               ? two_step_average(s, grid_)
               : two_step_average(s, grid_,
                                  tdoa_.num_pairs() * static_cast<std::size_t>(lag_layout(tdoa_, s.interpolation).row))),
+      distance_(s, *std::min_element(s.radii_m.begin(), s.radii_m.end()),
+                *std::max_element(s.radii_m.begin(), s.radii_m.end())),
       sectors_(s, grid_),
       potential_(s, grid_),
       tracker_(s),
@@ -99,7 +102,7 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   else
     pk = find_peak(map_);
   lap(stage::peak);
-  const refined_peak rp = refiner_.refine(*srp_, pk.index);
+  const refined_peak rp = refiner_.refine(*srp_, pk.index, map_.noise_sigma);
   out.peak_energy = freq != nullptr ? srp_->grid_energy(rp.grid_index) : map_.values[rp.grid_index];
   lap(stage::refine);
   activity_.process(pk.energy, map_.noise_sigma, out.activity);
@@ -111,6 +114,10 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
                      est);
   else
     average_.process(map_, strongest, out.activity, out.has_estimate, est);
+  // The estimate's distance: the per-frame refined distances combined in 1/r over the average's window.
+  const distance_result dist =
+      distance_.process(norm(rp.position), rp.inverse_distance_sigma, out.activity.active, average_.window());
+  if (out.has_estimate && norm(est) > 0) est = dist.distance_m * normalized(est);
   lap(stage::average);
   activity_probability_ = out.activity.probability;
   maps_current_ = false;
@@ -147,7 +154,9 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   out.peak = located_point::at(fold_.apply(grid_.points()[rp.grid_index]));
   out.refined = located_point::at(fold_.apply(rp.position));
   out.refined_energy = rp.energy;
+  out.refined_distance_sigma = rp.distance_sigma_m;
   if (out.has_estimate) out.estimate = located_point::at(fold_.apply(est));
+  out.estimate_distance_sigma = out.has_estimate ? dist.sigma_m : 0.0;
   out.padded = in.padded;
   out.gap = in.gap;
 }

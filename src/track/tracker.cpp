@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 namespace earshot {
@@ -85,7 +86,9 @@ tracker::tracker(const settings& s)
   for (auto& f : filters_) {
     for (auto* v : {&f.px, &f.py, &f.pz, &f.vx, &f.vy, &f.vz, &f.w, &f.ux, &f.uy, &f.uz, &f.rho}) v->assign(n, 0.0f);
     f.lik.assign(n * static_cast<std::size_t>(q_max_), 0.0f);
+    f.distance = distance_average(s, r_min_, r_max_);
   }
+  average_frames_ = std::max(1, s.average_frames);
   if (max_sources_ > 0) {
     scratch_.assign(6 * n, 0.0f);
     cumulative_.assign(n, 0.0);
@@ -127,6 +130,8 @@ void tracker::spawn(filter& f, vec3 at) noexcept {
   f.observed = 1.0f;
   f.heard = u0;
   f.unheard_frames = 0;
+  f.distance.clear();
+  f.measured = {};
   if (f.observed_frames >= confirm_frames_) confirm(f);
 }
 
@@ -396,6 +401,22 @@ void tracker::resample(filter& f) noexcept {
   }
 }
 
+void tracker::measure_distance(filter& f, int slot, const potential_set& obs) noexcept {
+  int best = -1;
+  double best_p = 0;
+  for (int k = 0; k < num_obs_; ++k) {
+    const double pqj = marginal_[static_cast<std::size_t>(k)][static_cast<std::size_t>(2 + slot)];
+    if (pqj > best_p) best_p = pqj, best = k;
+  }
+  if (f.observed > 0.5f && best >= 0) {
+    const potential_source& o = obs.items[static_cast<std::size_t>(obs_index_[static_cast<std::size_t>(best)])];
+    const double sigma = o.inverse_distance_sigma > 0 ? o.inverse_distance_sigma : sigma_rho_;
+    f.measured = f.distance.process(norm(o.position), sigma, true, average_frames_);
+  } else {
+    f.measured = f.distance.process(0.0, std::numeric_limits<double>::infinity(), false, average_frames_);
+  }
+}
+
 void tracker::estimate(const filter& f, track& out) const noexcept {
   double rho = 0, vx = 0, vy = 0, vz = 0;
   for (std::size_t i = 0; i < static_cast<std::size_t>(n_); ++i) {
@@ -407,7 +428,16 @@ void tracker::estimate(const filter& f, track& out) const noexcept {
   }
   const double distance = rho > 0 ? 1.0 / rho : r_max_;
   out.id = f.id;
-  out.position = located_point::at(distance * direction(f));
+  if (f.measured.measured) {
+    out.position = located_point::at(f.measured.distance_m * direction(f));
+    out.distance_sigma_m = f.measured.sigma_m;
+  } else {
+    double var_rho = 0;  // the particles' spread in 1/r: the filter's own uncertainty of the distance
+    for (std::size_t i = 0; i < static_cast<std::size_t>(n_); ++i)
+      var_rho += f.w[i] * (f.rho[i] - rho) * (f.rho[i] - rho);
+    out.position = located_point::at(distance * direction(f));
+    out.distance_sigma_m = std::min(distance * distance * std::sqrt(var_rho), r_max_);
+  }
   out.velocity_m_s = {vx, vy, vz};
   out.activity = f.activity;
   out.existence = f.existence;
@@ -439,6 +469,7 @@ void tracker::process(const potential_set& obs, track_set& out) noexcept {
     filter& f = filters_[static_cast<std::size_t>(s)];
     if (!f.used) continue;
     update_weights(f, s);
+    measure_distance(f, s, obs);
     if (!f.confirmed) {
       if (f.observed > 0.5f && ++f.observed_frames >= confirm_frames_) {
         confirm(f);

@@ -28,6 +28,14 @@ struct refined_peak {
   vec3 position;
   float energy = 0.0f;
   std::size_t grid_index = 0;
+  /// The distance's uncertainty, measured in inverse distance u = 1/r (1/m, one standard deviation): half the
+  /// width of the interval of u, about the maximum along the refined direction, whose energy stays within
+  /// distance_noise_level noise sigmas of the maximum (values of u the frame cannot tell apart from it). The
+  /// beamformer's energy along distance is flat when the array sees little wavefront curvature (a far source,
+  /// a small aperture, a low SNR), and the interval then reaches the largest sphere. Zero with no noise sigma.
+  double inverse_distance_sigma = 0;
+  /// The same in metres: r^2 times inverse_distance_sigma (first order), at most the largest sphere.
+  double distance_sigma_m = 0;
 };
 
 class srp_beamformer;
@@ -35,12 +43,21 @@ class srp_beamformer;
 class peak_refiner {
  public:
   peak_refiner(const settings& s, const sphere_grid& grid);
-  refined_peak refine(const srp_beamformer& beam, std::size_t peak_index) const noexcept;
+  /// How many noise sigmas of energy below the maximum bound the distance interval (inverse_distance_sigma).
+  static constexpr double distance_noise_level = 0.07;
+  /// Points, uniform in 1/r from the largest to the smallest sphere, on which the energy along distance is read.
+  static constexpr int distance_samples = 48;
+
+  /// `noise_sigma`: the frame's map noise sigma (energy_map::noise_sigma), for the distance's uncertainty.
+  refined_peak refine(const srp_beamformer& beam, std::size_t peak_index, float noise_sigma = 0.0f) const noexcept;
 
  private:
   const sphere_grid& grid_;
   std::vector<double> radii_;  // candidate distances
   double step_deg_;            // first direction step
+  double u_min_, u_max_;       // 1 / the largest and 1 / the smallest sphere
+  // The interval of 1/r about the maximum at distance r along dir whose energy is at least `floor`.
+  void distance_interval(const srp_beamformer& beam, vec3 dir, double r, float floor, refined_peak& out) const noexcept;
 };
 
 }  // namespace earshot

@@ -38,11 +38,12 @@ class srp_beamformer;
 inline constexpr int max_potential_sources = 8;
 
 struct potential_source {
-  vec3 position;             ///< refined maximum, array frame (m)
-  float energy = 0.0f;       ///< beamformer energy there (after the suppression of the earlier ones)
-  float snr = 0.0f;          ///< energy / noise sigma
-  float probability = 0.0f;  ///< P_q: probability of being a real source
-  float novelty = 1.0f;      ///< share of P_q that may be a new source (1 for the first maximum)
+  vec3 position;                      ///< refined maximum, array frame (m)
+  float energy = 0.0f;                ///< beamformer energy there (after the suppression of the earlier ones)
+  float snr = 0.0f;                   ///< energy / noise sigma
+  float probability = 0.0f;           ///< P_q: probability of being a real source
+  float novelty = 1.0f;               ///< share of P_q that may be a new source (1 for the first maximum)
+  double inverse_distance_sigma = 0;  ///< 1/m: the refined distance's uncertainty (beam/peak.hpp); 0: unknown
 };
 
 struct potential_set {

@@ -54,12 +54,21 @@ struct options {
   std::string estimates_name = "estimates";
 };
 
+/// How honest a written distance uncertainty (`distance_sigma`) is: the share of the frames that carry one whose
+/// distance error lies within one and within two sigmas (an honest Gaussian sigma: about 68 % and 95 %).
+struct distance_coverage {
+  std::size_t count = 0;      ///< scored frames with a distance_sigma
+  double median_sigma_m = 0;  ///< 0 when count == 0
+  double within_1_sigma = 0, within_2_sigma = 0;
+};
+
 struct error_summary {
   std::size_t count = 0;           ///< frames scored
   std::size_t settle_skipped = 0;  ///< frames not scored because a change of position was too close
   double median_deg = 0, p90_deg = 0, within_10_deg = 0;  ///< share in [0, 1]; 0 when count == 0
   double median_distance_error_m = 0;
-  double right_sphere = -1;  ///< share in [0, 1]; -1 when radii were not given
+  double right_sphere = -1;    ///< share in [0, 1]; -1 when radii were not given
+  distance_coverage distance;  ///< the written distance_sigma against the distance error
 };
 
 /// Tracking scores of one truth source.
@@ -69,6 +78,8 @@ struct track_source_score {
   std::size_t tracked_frames = 0;      ///< of those, frames where a track was assigned to it
   double detection_rate = 0;           ///< tracked / active; 0 when there are no active frames
   double median_deg = 0, p90_deg = 0;  ///< direction error of the assigned track; 0 when never tracked
+  double median_distance_error_m = 0;  ///< of the assigned track; 0 when never tracked
+  distance_coverage distance;          ///< its distance_sigma against that error
   std::size_t id_switches = 0;         ///< changes of the assigned track's id from one tracked frame to the next
   std::vector<long long> track_ids;    ///< the ids assigned to it, in order of first assignment
 };
@@ -94,6 +105,7 @@ struct report {
   double false_activity = 0;   ///< share of truth-silent frames with active = true; 0 when there are none
   error_summary peak;          ///< over truth-active frames flagged active
   error_summary estimate;      ///< over truth-active frames flagged active with a non-null estimate
+  error_summary refined;       ///< as peak, for the refined maximum (between grid points)
   std::string mode = "angle";  ///< direction error: "angle" (3-D), "azimuth" or "axis"
   double peak_settle_s = 0;    ///< effective windows used
   double estimate_settle_s = 0;

@@ -48,7 +48,8 @@ std::optional<nlohmann::json> parse_json(std::string_view text, int line, const 
 struct point {
   vec3 p{};
   double azimuth_deg = 0, elevation_deg = 0, distance_m = 0;
-  std::optional<double> energy;  ///< `peak` and `refined` only, when written
+  std::optional<double> energy;          ///< `peak` and `refined` only, when written
+  std::optional<double> distance_sigma;  ///< m, >= 0; `refined`, `estimate` and tracks, when written
 };
 
 struct track_point {

@@ -23,6 +23,7 @@
 #include "earshot/detect/activity.hpp"
 #include "earshot/dsp/stft.hpp"
 #include "earshot/filter/band_pass.hpp"
+#include "earshot/reduce/distance_average.hpp"
 #include "earshot/reduce/sector_maps.hpp"
 #include "earshot/reduce/two_step_average.hpp"
 #include "earshot/speech/speech.hpp"
@@ -41,8 +42,10 @@ struct frame_result {
   std::size_t grid_max_index = 0;  ///< the grid point of maximum energy before refinement
   located_point refined;           ///< the refined maximum itself, between grid points
   float refined_energy = 0;
+  double refined_distance_sigma = 0;  ///< m, one standard deviation of refined's distance (beam/peak.hpp)
   bool has_estimate = false;
-  located_point estimate;
+  located_point estimate;              ///< direction: the two-step average; distance: reduce/distance_average.hpp
+  double estimate_distance_sigma = 0;  ///< m, one standard deviation of estimate's distance
   bool padded = false, gap = false;
   potential_set potential;  ///< this frame's potential sources (empty when the tracker is off)
   track_set tracks;         ///< confirmed tracked sources, in order of id (empty when the tracker is off)
@@ -108,6 +111,7 @@ class pipeline {
   peak_refiner refiner_;
   activity_detector activity_;
   two_step_average average_;
+  distance_average distance_;
   mutable sector_mapper sectors_;
   potential_finder potential_;
   tracker tracker_;

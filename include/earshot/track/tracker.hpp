@@ -54,8 +54,12 @@
 // is the same source, heard again. So a talker who pauses and resumes at the same place keeps the id; a source
 // that starts elsewhere, or later, gets the next new id. No two tracks hold an id at once. At most max_tracks
 // tracks are remembered (when full, the oldest is forgotten).
-// Reported position: the particles' weighted mean direction at the distance 1 / (weighted mean of 1/r); velocity:
-// the weighted mean velocity.
+// Reported position: the particles' weighted mean direction; velocity: the weighted mean velocity. Distance
+// (issue 14 item 4): the maximum-likelihood combination in 1/r (reduce/distance_average.hpp) of the distances
+// of the observations the track took (the most probable one in each frame where it was observed, P_j > 0.5)
+// over the last average.n frames, each with its own measured sigma (beam/peak.hpp), and distance_sigma_m from
+// that combination; with no observation in that window, 1 / (weighted mean of the particles' 1/r) and r^2 times
+// their spread in 1/r.
 //
 // All memory is allocated in the constructor; process() is noexcept and allocation-free (real-time safe). The
 // random numbers come from track_rng seeded with tracker.seed, so a run repeats exactly.
@@ -68,6 +72,7 @@
 #include "earshot/beam/potential.hpp"
 #include "earshot/config/settings.hpp"
 #include "earshot/core/blocks.hpp"
+#include "earshot/reduce/distance_average.hpp"
 #include "earshot/track/random.hpp"
 
 namespace earshot {
@@ -75,14 +80,15 @@ namespace earshot {
 inline constexpr int max_tracks = 16;
 
 struct track {
-  std::int64_t id = 0;     ///< 1, 2, ...; reused only by re-identification (above)
-  located_point position;  ///< array frame; direction: weighted mean of the particles, distance 1 / mean(1/r)
-  vec3 velocity_m_s;       ///< weighted mean of the particles' velocities
-  float activity = 0.0f;   ///< P(A_j | O^t): the source is sounding now
-  float existence = 0.0f;  ///< P(E_j | O^t)
-  float observed = 0.0f;   ///< P_j: probability that one of this frame's potential sources is this one
-  float speech = 0.0f;     ///< probability that the source is a person talking (set by speech/speech.hpp)
-  int slot = 0;            ///< JACK track port earshot:track_<slot> carrying its separated stream (0: none)
+  std::int64_t id = 0;          ///< 1, 2, ...; reused only by re-identification (above)
+  located_point position;       ///< array frame; direction: weighted mean of the particles, distance 1 / mean(1/r)
+  double distance_sigma_m = 0;  ///< one standard deviation of the distance (m; see "Reported position" above)
+  vec3 velocity_m_s;            ///< weighted mean of the particles' velocities
+  float activity = 0.0f;        ///< P(A_j | O^t): the source is sounding now
+  float existence = 0.0f;       ///< P(E_j | O^t)
+  float observed = 0.0f;        ///< P_j: probability that one of this frame's potential sources is this one
+  float speech = 0.0f;          ///< probability that the source is a person talking (set by speech/speech.hpp)
+  int slot = 0;                 ///< JACK track port earshot:track_<slot> carrying its separated stream (0: none)
 };
 
 struct track_set {
@@ -114,6 +120,8 @@ class tracker {
     std::vector<float> ux, uy, uz, rho;                 // unit direction and 1 / distance of each particle
     std::vector<float> lik;                             // Q x n: p(O_q | x_i) / uniform
     std::array<double, max_potential_sources> p_obs{};  // p(O_q | j) / uniform
+    distance_average distance;  // its observations' distances over the last average.n frames, combined in 1/r
+    distance_result measured;   // this frame's combination
   };
 
   /// A removed confirmed track, remembered for re-identification (id 0: a free entry).
@@ -135,6 +143,8 @@ class tracker {
   void update_weights(filter& f, int slot) noexcept;
   void resample(filter& f) noexcept;
   void estimate(const filter& f, track& out) const noexcept;
+  /// Adds this frame's observation of the filter (if any) to its distance combination.
+  void measure_distance(filter& f, int slot, const potential_set& obs) noexcept;
 
   int n_;
   int q_max_;
@@ -145,6 +155,7 @@ class tracker {
   float sigma_dir_rad_, sigma_rho_;
   double new_prior_;
   int confirm_frames_;
+  int average_frames_ = 1;  // the distance combination's window (average.n)
   double remove_after_s_;
   double reidentify_s_, cos_reidentify_;
   double resample_threshold_;
