@@ -21,7 +21,17 @@ peak_result find_peak(const energy_map& map) noexcept {
   return r;
 }
 
-peak_refiner::peak_refiner(const settings&, const sphere_grid& grid) : grid_(grid) {
+peak_refiner::peak_refiner(const settings& s, const sphere_grid& grid) : grid_(grid) {
+  // The resolution floor in 1/r: a wavefront of curvature u = 1/r bends the path across an aperture D by about
+  // D^2 u / 8 against a plane wave, so a delay resolution of tdoa_resolution_samples limits u to
+  // 8 c dt / D^2, whatever the frame's SNR.
+  const std::vector<vec3> mics = s.mics_array_frame();
+  double aperture = 0;
+  for (std::size_t i = 0; i < mics.size(); ++i)
+    for (std::size_t j = i + 1; j < mics.size(); ++j) aperture = std::max(aperture, norm(mics[i] - mics[j]));
+  inverse_floor_ =
+      aperture > 0 ? 8.0 * s.speed_of_sound_m_s * (tdoa_resolution_samples / s.sample_rate_hz) / (aperture * aperture)
+                   : 0.0;
   const auto [lo, hi] = std::minmax_element(grid.radii().begin(), grid.radii().end());
   constexpr int count = 40;
   for (int i = 0; i < count; ++i) radii_.push_back(*lo * std::pow(*hi / *lo, static_cast<double>(i) / (count - 1)));
@@ -60,7 +70,7 @@ void peak_refiner::distance_interval(const srp_beamformer& beam, vec3 dir, doubl
   };
   const double lo = edge(-1.0), hi = edge(1.0);
   // At least a quarter of a sample step: the sampling's own resolution.
-  out.inverse_distance_sigma = std::max(0.5 * (hi - lo), 0.25 * step);
+  out.inverse_distance_sigma = std::max({0.5 * (hi - lo), 0.25 * step, inverse_floor_});
   out.distance_sigma_m = std::min(r * r * out.inverse_distance_sigma, 1.0 / u_min_);
 }
 

@@ -30,7 +30,8 @@ struct refined_peak {
   std::size_t grid_index = 0;
   /// The distance's uncertainty, measured in inverse distance u = 1/r (1/m, one standard deviation): half the
   /// width of the interval of u, about the maximum along the refined direction, whose energy stays within
-  /// distance_noise_level noise sigmas of the maximum (values of u the frame cannot tell apart from it). The
+  /// distance_noise_level noise sigmas of the maximum (values of u the frame cannot tell apart from it), and at
+  /// least the aperture's resolution floor (tdoa_resolution_samples below). The
   /// beamformer's energy along distance is flat when the array sees little wavefront curvature (a far source,
   /// a small aperture, a low SNR), and the interval then reaches the largest sphere. Zero with no noise sigma.
   double inverse_distance_sigma = 0;
@@ -45,6 +46,10 @@ class peak_refiner {
   peak_refiner(const settings& s, const sphere_grid& grid);
   /// How many noise sigmas of energy below the maximum bound the distance interval (inverse_distance_sigma).
   static constexpr double distance_noise_level = 0.07;
+  /// The delay resolution (samples) under which no frame resolves the wavefront's curvature: the lag
+  /// interpolation and the array's calibration; the floor of inverse_distance_sigma is 8 c dt / D^2 (D the
+  /// aperture, the largest distance between two microphones).
+  static constexpr double tdoa_resolution_samples = 0.05;
   /// Points, uniform in 1/r from the largest to the smallest sphere, on which the energy along distance is read.
   static constexpr int distance_samples = 48;
 
@@ -56,6 +61,7 @@ class peak_refiner {
   std::vector<double> radii_;  // candidate distances
   double step_deg_;            // first direction step
   double u_min_, u_max_;       // 1 / the largest and 1 / the smallest sphere
+  double inverse_floor_ = 0;   // the aperture's resolution floor of inverse_distance_sigma (1/m)
   // The interval of 1/r about the maximum at distance r along dir whose energy is at least `floor`.
   void distance_interval(const srp_beamformer& beam, vec3 dir, double r, float floor, refined_peak& out) const noexcept;
 };
