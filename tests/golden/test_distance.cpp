@@ -108,7 +108,9 @@ TEST(distance, rooms_within_half_a_metre_at_1_to_3_m_with_honest_sigma) {
       const double err = e["median_distance_error_m"].get<double>();
       EXPECT_TRUE(err <= 0.5 || e["distance_sigma"]["median_sigma_m"].get<double>() >= err)
           << rt << " s, " << d << " m: error " << err << " m with sigma " << e["distance_sigma"]["median_sigma_m"];
-      if (d <= 1.0) EXPECT_LE(err, 0.1) << rt << " s, " << d << " m";
+      if (d <= 1.0) {
+        EXPECT_LE(err, 0.1) << rt << " s, " << d << " m";
+      }
       estimate_err.push_back(err);
       track_err.push_back(te);
       estimate.add(e["distance_sigma"]);
