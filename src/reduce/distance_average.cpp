@@ -90,8 +90,17 @@ distance_result distance_average::process(double distance_m, double inverse_sigm
   // frames' error). The variance is that of a typical frame, used / sum(a): the harmonic mean of the v_i.
   const double var_u = static_cast<double>(used) / sum_a;
   out.inverse_sigma = std::sqrt(var_u);
+  // Where the frames cannot tell (sigma_u above half of u: the distance's 1-sigma interval spans more than a
+  // factor of three), the distance is the interval's near end, 1 / (u + sigma_u): reverberation flattens the
+  // wavefront a room's far source shows (its diffuse part is the same from every distance), so an unresolved
+  // combination lies farther than the source, and the near end is both the likelier place and the safer one
+  // for a robot (docs/decisions.md "Distance and its uncertainty"). The sigma stays that of the combination (at
+  // its own distance, so it still reaches the far end). Measured on two sets of room scenes (RT60 0.3-0.5 s,
+  // 1-3 m, roman.conf): median estimate error 1.40 -> 0.47 m and 0.46 -> 0.34 m, unchanged at 1 m and in free
+  // field, where the sigma is far below half of u.
+  out.sigma_m = std::min(out.inverse_sigma / (u * u), 1.0 / u_min_);
+  if (out.inverse_sigma > 0.5 * u) u = std::min(u + out.inverse_sigma, u_max_);
   out.distance_m = 1.0 / u;
-  out.sigma_m = std::min(out.distance_m * out.distance_m * out.inverse_sigma, 1.0 / u_min_);
   return out;
 }
 

@@ -119,11 +119,11 @@ TEST(distance, rooms_within_half_a_metre_at_1_to_3_m_with_honest_sigma) {
       "rooms: median over scenes: estimate %.3f m, track %.3f m; estimate within 1 sigma %.3f, 2 sigma %.3f"
       " of %.0f frames\n",
       median_of(estimate_err), median_of(track_err), estimate.share_1(), estimate.share_2(), estimate.count);
-  // The target is a median of 0.5 m over 1-3 m; on these held-apart scenes it is NOT met (measured 1.40 m
-  // estimate, 1.46 m track: at 2-3 m the estimate goes to the far spheres with a sigma of 4-6 m). The bound
-  // guards the measured level; the per-scene check above asserts that a large error comes with a wide sigma.
-  EXPECT_LE(median_of(estimate_err), 1.6);
-  EXPECT_LE(median_of(track_err), 1.7);
+  // The target is a median of 0.5 m over 1-3 m: met by the estimate (measured 0.465 m), not quite by the
+  // track (0.546 m; bounded at its measured level). Before the near-end rule (reduce/distance_average.cpp) these
+  // scenes measured 1.40 m: at 2-3 m the combination went to the far spheres.
+  EXPECT_LE(median_of(estimate_err), 0.5);
+  EXPECT_LE(median_of(track_err), 0.6);
   EXPECT_GE(estimate.share_1(), 0.68);
   EXPECT_GE(estimate.share_2(), 0.9);
 }
