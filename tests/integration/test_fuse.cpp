@@ -312,7 +312,7 @@ TEST(fuse, an_array_cut_from_the_broker_for_5_s_is_bridged_and_taken_back) {
 // apart, one talker walking and one standing, both speech), both arrays run from their files and fused by
 // `earshot fuse --replay` (no broker: the frames arrive in stamp order, so the result is the same in every run),
 // scored against the world truth. The bounds are the targets (median 0.25 m, p90 0.5 m, no id switch) with
-// a detection floor (measured 0.945, docs/ACCURACY.md). The replay is deterministic: a change that moves these
+// a detection floor (measured 0.935, docs/ACCURACY.md). The replay is deterministic: a change that moves these
 // figures changes the fusion or the arrays' own tracks.
 TEST(fuse, replay_of_two_talkers_in_a_room_meets_the_targets) {
   const std::string dir = fuse_artifacts + "/replay";
