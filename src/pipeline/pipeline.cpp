@@ -44,6 +44,7 @@ pipeline::pipeline(const settings& s)
       band_(s),
       refiner_(s, grid_),
       activity_(s),
+      precedence_(s),
       average_(
           s.domain == beam_domain::time
               ? two_step_average(s, grid_)
@@ -106,6 +107,12 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   out.peak_energy = freq != nullptr ? srp_->grid_energy(rp.grid_index) : map_.values[rp.grid_index];
   lap(stage::refine);
   activity_.process(pk.energy, map_.noise_sigma, out.activity);
+  // Precedence: in the decay after an impulsive onset, the reported point stays where the first wavefront came
+  // from (detect/precedence.hpp); the average, the potential sources and the tracker see the frame as it is.
+  vec3 reported = rp.position;
+  int reported_index = rp.grid_index;
+  if (precedence_.process(precedence_hold::frame_energy(spectra_), out.activity.active, reported, reported_index))
+    reported = norm(rp.position) * normalized(reported);  // the onset's direction, this frame's distance and sigma
   lap(stage::activity);
   vec3 est;
   const vec3 strongest = fold_.apply(grid_.points()[pk.index]);  // compared with the (folded) estimate
@@ -150,9 +157,9 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   out.t_s = (static_cast<double>(in.first_sample) + 0.5 * settings_.frame_samples) / settings_.sample_rate_hz;
   out.active = out.activity.active;
   out.grid_max_index = pk.index;
-  out.peak_index = rp.grid_index;
-  out.peak = located_point::at(fold_.apply(grid_.points()[rp.grid_index]));
-  out.refined = located_point::at(fold_.apply(rp.position));
+  out.peak_index = reported_index;
+  out.peak = located_point::at(fold_.apply(grid_.points()[reported_index]));
+  out.refined = located_point::at(fold_.apply(reported));
   out.refined_energy = rp.energy;
   out.refined_distance_sigma = rp.distance_sigma_m;
   if (out.has_estimate) out.estimate = located_point::at(fold_.apply(est));

@@ -8,6 +8,8 @@
 //   ~10 ms, so in a frame where the onset falls on the window's low-weight edge the room's reflections, which
 //   arrive over the next 85 ms at full weight, outweigh the direct sound. With a 50 ms hop and 85 ms frames, every
 //   arrival is within 25 ms of a frame centre (weight >= 0.37), so each slam has one or two such frames.
+// - precedence (issue 14 item 2): every frame in the 0.25 s after a slam's arrival reports its direction within
+//   5 degrees, the reflections of the decay notwithstanding;
 // - it leaves no lasting track: no track is reported 1 s or more after a slam's arrival (tracker.remove_after_s
 //   is 0.4 s), up to the next slam.
 #include <gtest/gtest.h>
@@ -77,7 +79,7 @@ TEST(Impulsive, DoorSlamIsLocalizedAndLeavesNoLastingTrack) {
     const vec3 at = point_of(src.at("positions")[0]);
     const double arrival = src.at("start").get<double>() + norm(at) / c;
     const double next = k + 1 < sources.size() ? sources[k + 1].at("start").get<double>() : 1e9;
-    int held = 0;
+    int held = 0, after = 0;
     for (const auto& f : frames) {
       const double t = f.at("t").get<double>();
       const double d = arrival - t;
@@ -87,9 +89,10 @@ TEST(Impulsive, DoorSlamIsLocalizedAndLeavesNoLastingTrack) {
         ++held;
         const double peak_err = angle_between_deg(point_of(f.at("peak")), at);
         const double refined_err = angle_between_deg(point_of(f.at("refined")), at);
-        std::printf("slam %zu: frame t %.3f (window weight at the onset %.2f): active %d, peak %.2f deg, refined "
-                    "%.2f deg",
-                    k + 1, t, w, f.at("active").get<bool>() ? 1 : 0, peak_err, refined_err);
+        std::printf(
+            "slam %zu: frame t %.3f (window weight at the onset %.2f): active %d, peak %.2f deg, refined "
+            "%.2f deg",
+            k + 1, t, w, f.at("active").get<bool>() ? 1 : 0, peak_err, refined_err);
         EXPECT_TRUE(f.at("active").get<bool>()) << "slam " << k + 1 << " t " << t;
         EXPECT_LE(peak_err, 10.0) << "slam " << k + 1 << " t " << t;
         EXPECT_LE(refined_err, 10.0) << "slam " << k + 1 << " t " << t;
@@ -99,17 +102,28 @@ TEST(Impulsive, DoorSlamIsLocalizedAndLeavesNoLastingTrack) {
         std::printf(", estimate %.2f deg\n", estimate_err);
         EXPECT_LE(estimate_err, 10.0) << "slam " << k + 1 << " t " << t;
       }
+      // Precedence (issue 14 item 2): every frame whose window centre lies in the 0.25 s after the arrival
+      // reports the slam's direction within 5 degrees (detect/precedence.hpp), though the room's reflections
+      // outweigh the decaying direct sound in them (measured without the hold: 5 of 19 such frames within 5).
+      if (t >= arrival && t <= arrival + 0.25) {
+        const double err = angle_between_deg(point_of(f.at("refined")), at);
+        std::printf("slam %zu: frame t %.3f, %.3f s after the arrival: refined %.2f deg, peak %.2f deg\n", k + 1, t,
+                    t - arrival, err, angle_between_deg(point_of(f.at("peak")), at));
+        EXPECT_LE(err, 5.0) << "slam " << k + 1 << " t " << t;
+        EXPECT_LE(angle_between_deg(point_of(f.at("peak")), at), 5.0) << "slam " << k + 1 << " t " << t;
+        ++after;
+      }
       if (t >= arrival + 1.0 && t < next)
         for (const auto& tr : f.value("tracks", json::array())) lasting.insert(tr.at("id").get<long long>());
     }
     EXPECT_GE(held, 1) << "slam " << k + 1;
+    EXPECT_GE(after, 4) << "slam " << k + 1;  // 0.25 s of 50 ms hops
     EXPECT_LE(held, 2) << "slam " << k + 1;
   }
   std::set<long long> ids;
   for (const auto& f : frames)
     for (const auto& tr : f.value("tracks", json::array())) ids.insert(tr.at("id").get<long long>());
-  std::printf("door slams: %zu track ids in the run, %zu alive 1 s or more after a slam\n", ids.size(),
-              lasting.size());
+  std::printf("door slams: %zu track ids in the run, %zu alive 1 s or more after a slam\n", ids.size(), lasting.size());
   EXPECT_TRUE(lasting.empty()) << lasting.size() << " tracks alive 1 s after a slam";
 }
 

@@ -21,6 +21,7 @@
 #include "earshot/core/blocks.hpp"
 #include "earshot/core/fold.hpp"
 #include "earshot/detect/activity.hpp"
+#include "earshot/detect/precedence.hpp"
 #include "earshot/dsp/stft.hpp"
 #include "earshot/filter/band_pass.hpp"
 #include "earshot/reduce/distance_average.hpp"
@@ -110,6 +111,7 @@ class pipeline {
   std::unique_ptr<srp_beamformer> srp_;
   peak_refiner refiner_;
   activity_detector activity_;
+  precedence_hold precedence_;
   two_step_average average_;
   distance_average distance_;
   mutable sector_mapper sectors_;
