@@ -9,36 +9,48 @@ namespace earshot {
 namespace {
 
 // At one frame per hop (50 ms by default); time constants are expressed in seconds and converted.
-constexpr double smoothing_s = 0.07;       // power smoothing before the minimum search
-constexpr double smoothing_hz = 70.0;      // and across frequency: a triangle of this half-width
-constexpr double presence_s = 0.12;        // smoothing of the speech-presence indicator
-constexpr double noise_s = 0.6;            // noise averaging when no speech is present
-constexpr double minimum_window_s = 1.5;   // the minimum is searched over 1.5-3 s (two sub-windows)
-constexpr float presence_ratio = 6.0f;     // S / S_min above this: speech present (MCRA's delta)
+constexpr double smoothing_s = 0.07;         // power smoothing before the minimum search
+constexpr double smoothing_hz = 70.0;        // and across frequency: a triangle of this half-width
+constexpr double presence_s = 0.12;          // smoothing of the speech-presence indicator
+constexpr double noise_s = 0.6;              // noise averaging when no speech is present
+constexpr double minimum_window_s = 1.5;     // the minimum is searched over 1.5-3 s (two sub-windows)
+constexpr float presence_ratio = 6.0f;       // S / S_min above this: speech present (MCRA's delta)
 constexpr float noise_only_presence = 0.1f;  // a bin is noise (for cross-spectrum learning) with presence below
 constexpr float noise_only_ratio = 2.0f;     // this and its smoothed power below this times lambda_n
-constexpr float xi_min = 0.003f;           // -25 dB: the smallest a-priori SNR; every bin keeps a small vote
-constexpr float decision_directed = 0.7f;  // share of the previous frame in the a-priori SNR
+constexpr float xi_min = 0.003f;             // -25 dB: the smallest a-priori SNR; every bin keeps a small vote
+constexpr float decision_directed = 0.7f;    // share of the previous frame in the a-priori SNR
+// What is fixed in place (issue 14 item 1; docs/decisions.md, "The chain" step 2).
+constexpr double fast_s = 0.15;         // the frame's spatial signature, averaged over this
+constexpr double slow_s = 1.0;          // the bin's own recent signature
+constexpr double learnt_s = 2.0;        // the learnt noise's signature (as the noise cross-spectra's average)
+constexpr double learnt_start_s = 0.5;  // each frame counts at most 1 / (this many frames) while it fills
+constexpr double level_s = 0.5;         // the power an onset is measured against
+constexpr float onset_ratio = 4.0f;     // 6 dB over the last level_s: an onset
+constexpr float match_limit = 0.5f;     // mean |fast - other|^2 below this: the same signature
+constexpr double steady_s = 5.0;        // matching its own average this long without an onset: noise
+constexpr double holdoff_s = 0.05;      // no noise this long after an onset (one frame)
+constexpr double forget_s = 4.0;        // not noise this long: the learnt signature is gone
 
 float coefficient(double tau_s, double hop_s) { return static_cast<float>(std::exp(-hop_s / tau_s)); }
+int frames_of(double s, double hop_s) { return std::max(1, static_cast<int>(std::lround(s / hop_s))); }
 
 }  // namespace
 
 noise_reducer::noise_reducer(const settings& s, int first_bin, int last_bin)
     : first_(first_bin),
       last_(last_bin),
-      window_frames_(std::max(4, static_cast<int>(std::lround(minimum_window_s * 1000.0 / s.hop_ms)))) {
+      window_frames_(std::max(4, static_cast<int>(std::lround(minimum_window_s * 1000.0 / s.hop_ms)))),
+      num_channels_(s.num_channels) {
   const auto n = static_cast<std::size_t>(std::max(0, last_ - first_ + 1));
-  smoothed_.assign(n, 0.0f);
-  minimum_.assign(n, 0.0f);
-  running_min_.assign(n, 0.0f);
-  presence_.assign(n, 0.0f);
-  noise_.assign(n, 0.0f);
-  reverb_.assign(n, 0.0f);
-  excess_.assign(n, 0.0f);
-  clean_.assign(n, 0.0f);
-  power_.assign(n, 0.0f);
-  smoothed_f_.assign(n, 0.0f);
+  for (auto* v : {&smoothed_, &minimum_, &running_min_, &presence_, &noise_, &reverb_, &excess_, &clean_, &power_,
+                  &smoothed_f_, &learnt_mass_, &level_, &match_learnt_, &match_own_, &scratch_})
+    v->assign(n, 0.0f);
+  const auto m = n * static_cast<std::size_t>(std::max(0, num_channels_ - 1));
+  for (auto* v : {&phase_, &fast_, &slow_, &learnt_}) v->assign(m, cfloat(0.0f, 0.0f));
+  steady_frames_.assign(n, 0);
+  not_noise_frames_.assign(n, 0);
+  since_onset_.assign(n, 0);
+  fixed_.assign(n, 1);
   const double bin_hz = s.sample_rate_hz / s.frame_samples;
   half_width_ = static_cast<int>(std::lround(smoothing_hz / bin_hz));
   hop_s_ = s.hop_ms / 1000.0;
@@ -47,9 +59,70 @@ noise_reducer::noise_reducer(const settings& s, int first_bin, int last_bin)
   reverb_decay_ = reverb_on_ ? static_cast<float>(std::pow(10.0, -6.0 * hop_s_ / s.reverb_rt60_s)) : 0.0f;
 }
 
+// A triangle of half_width_ bins, cut at the band's edges (MCRA smooths in frequency too).
+void noise_reducer::smooth_in_frequency(const std::vector<float>& in, std::vector<float>& out) const noexcept {
+  const std::size_t bins = in.size();
+  const int h = half_width_;
+  for (std::size_t i = 0; i < bins; ++i) {
+    float acc = 0.0f, total = 0.0f;
+    const auto lo = static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, static_cast<std::ptrdiff_t>(i) - h));
+    const std::size_t hi = std::min(bins - 1, i + static_cast<std::size_t>(h));
+    for (std::size_t j = lo; j <= hi; ++j) {
+      const auto wj = static_cast<float>(h + 1 - std::abs(static_cast<int>(j) - static_cast<int>(i)));
+      acc += wj * in[j];
+      total += wj;
+    }
+    out[i] = acc / total;
+  }
+}
+
+// The bins' spatial signatures and how well this frame's matches the learnt noise's and the bin's own recent one.
+void noise_reducer::update_signatures(const spectra& in) noexcept {
+  const auto bins = static_cast<std::size_t>(last_ - first_ + 1);
+  const int others = num_channels_ - 1;
+  if (others < 1) return;
+  const float a_f = coefficient(fast_s, hop_s_), a_s = coefficient(slow_s, hop_s_);
+  const bool first = frames_ == 0;
+  const cfloat* ref = in.channel(0);
+  std::fill(match_learnt_.begin(), match_learnt_.end(), 0.0f);
+  std::fill(scratch_.begin(), scratch_.end(), 0.0f);
+  for (int c = 0; c < others; ++c) {
+    const cfloat* x = in.channel(c + 1);
+    const std::size_t row = static_cast<std::size_t>(c) * bins;
+    for (std::size_t i = 0; i < bins; ++i) {
+      const cfloat z = x[first_ + static_cast<int>(i)] * std::conj(ref[first_ + static_cast<int>(i)]);
+      const float mag = std::abs(z);
+      const cfloat u = mag > 1e-30f ? z / mag : cfloat(0.0f, 0.0f);
+      cfloat& f = fast_[row + i];
+      cfloat& s = slow_[row + i];
+      if (first) {
+        f = s = learnt_[row + i] = u;
+      } else {
+        f = a_f * f + (1.0f - a_f) * u;
+        s = a_s * s + (1.0f - a_s) * u;
+      }
+      phase_[row + i] = u;
+      match_learnt_[i] += std::norm(f - learnt_[row + i]);
+      scratch_[i] += std::norm(f - s);
+    }
+  }
+  const float scale = 1.0f / static_cast<float>(others);
+  for (std::size_t i = 0; i < bins; ++i) {
+    match_learnt_[i] *= scale;
+    scratch_[i] *= scale;
+  }
+  smooth_in_frequency(scratch_, match_own_);
+  std::copy(match_learnt_.begin(), match_learnt_.end(), scratch_.begin());
+  smooth_in_frequency(scratch_, match_learnt_);
+}
+
 void noise_reducer::process(spectra& inout) noexcept {
   const float a_s = coefficient(smoothing_s, hop_s_), a_p = coefficient(presence_s, hop_s_),
-              a_d = coefficient(noise_s, hop_s_);
+              a_d = coefficient(noise_s, hop_s_), a_l = coefficient(level_s, hop_s_),
+              keep_learnt = coefficient(learnt_s, hop_s_);
+  const float min_mass = static_cast<float>(frames_of(learnt_start_s, hop_s_));
+  const int steady_needed = frames_of(steady_s, hop_s_), forget_after = frames_of(forget_s, hop_s_),
+            holdoff = frames_of(holdoff_s, hop_s_);
   const int channels = inout.num_channels;
   const bool first = frames_ == 0;
   const bool reset = ++since_reset_ >= window_frames_;
@@ -62,23 +135,35 @@ void noise_reducer::process(spectra& inout) noexcept {
     for (int c = 0; c < channels; ++c) p += std::norm(inout.channel(c)[first_ + static_cast<int>(i)]);
     power_[i] = std::max(p / static_cast<float>(channels), 1e-30f);
   }
-  // The power smoothed across frequency (a triangle of half_width_ bins, cut at the band's edges): the minimum
-  // search and the presence decision then see a steady noise with far less spread (MCRA smooths in frequency too).
-  const int h = half_width_;
-  for (std::size_t i = 0; i < bins; ++i) {
-    float acc = 0.0f, total = 0.0f;
-    const auto lo = static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, static_cast<std::ptrdiff_t>(i) - h));
-    const std::size_t hi = std::min(bins - 1, i + static_cast<std::size_t>(h));
-    for (std::size_t j = lo; j <= hi; ++j) {
-      const auto wj = static_cast<float>(h + 1 - std::abs(static_cast<int>(j) - static_cast<int>(i)));
-      acc += wj * power_[j];
-      total += wj;
-    }
-    smoothed_f_[i] = acc / total;
-  }
+  // The power smoothed across frequency: the minimum search and the presence decision then see a steady noise with
+  // far less spread.
+  smooth_in_frequency(power_, smoothed_f_);
+  update_signatures(inout);
+  const int others = num_channels_ - 1;
   for (int k = first_; k <= last_; ++k) {
     const auto i = static_cast<std::size_t>(k - first_);
     const float p = power_[i], pf = smoothed_f_[i];
+    // Fixed in place: the frame's signature is the learnt noise's, or the bin has kept its own for steady_s
+    // without an onset. What plays from the first frame on counts as learnt.
+    const bool onset = !first && pf > onset_ratio * level_[i];
+    level_[i] = first ? pf : a_l * level_[i] + (1.0f - a_l) * pf;
+    if (first || !onset) {
+      if (since_onset_[i] < holdoff) ++since_onset_[i];
+    } else {
+      since_onset_[i] = 0;
+    }
+    if (first) {
+      since_onset_[i] = holdoff;
+      steady_frames_[i] = steady_needed;
+      learnt_mass_[i] = min_mass;
+    } else if (onset || match_own_[i] >= match_limit) {
+      steady_frames_[i] = 0;
+    } else if (steady_frames_[i] < steady_needed) {
+      ++steady_frames_[i];
+    }
+    const bool fixed = others < 1 || steady_frames_[i] >= steady_needed ||
+                       (learnt_mass_[i] > 0.0f && match_learnt_[i] < match_limit && since_onset_[i] >= holdoff);
+    fixed_[i] = fixed ? 1 : 0;
     // This frame is weighed against the noise estimated from the frames before it (MCRA's estimate is for the
     // next frame): at an onset the update below already takes in part of the onset.
     const float noise = first ? p : noise_[i];
@@ -96,7 +181,8 @@ void noise_reducer::process(spectra& inout) noexcept {
       const float present = smoothed_[i] > presence_ratio * minimum_[i] ? 1.0f : 0.0f;
       presence_[i] = a_p * presence_[i] + (1.0f - a_p) * present;
       const float a = a_d + (1.0f - a_d) * presence_[i];
-      noise_[i] = a * noise_[i] + (1.0f - a) * p;
+      // A sound that is not fixed in place is no noise, however long it plays: the estimate may fall, not rise.
+      if (fixed || p < noise_[i]) noise_[i] = a * noise_[i] + (1.0f - a) * p;
     }
     // The reverberant tail and the precedence of the direct sound: what the frames before held above the
     // stationary noise, decaying by the room's gamma per hop and normalised so that a sound held steady counts as
@@ -118,10 +204,29 @@ void noise_reducer::process(spectra& inout) noexcept {
     // decision. MCRA's lambda_n follows a sound that its presence test misses (weak word ends, reverberant tails,
     // a talker's fricatives: measured up to 7 times the noise floor in a two-talker scene), and a soft weight there
     // teaches the cross-spectrum average the talkers' own correlation, which is then subtracted from them. So a
-    // bin is noise only where MCRA's presence is below 0.1 and its frequency-smoothed power below 2 lambda_n (the
-    // smoothed power, not this bin's: a steady noise passes nearly always, with little bias from the test).
-    presence[k] = presence_[i] < noise_only_presence && pf < noise_only_ratio * noise ? 0.0f : 1.0f;
+    // bin is noise only where MCRA's presence is below 0.1, its frequency-smoothed power below 2 lambda_n (the
+    // smoothed power, not this bin's: a steady noise passes nearly always, with little bias from the test), and
+    // it is fixed in place.
+    const bool noise_only = fixed && presence_[i] < noise_only_presence && pf < noise_only_ratio * noise;
+    presence[k] = noise_only ? 0.0f : 1.0f;
     excess_[i] = std::max(p - noise, 0.0f);
+    // The learnt signature: averaged over the noise-only frames as the noise cross-spectra are, forgotten when
+    // the bin has not been noise for forget_s (what was learnt has stopped or moved).
+    if (others >= 1) {
+      if (noise_only) {
+        learnt_mass_[i] = keep_learnt * learnt_mass_[i] + 1.0f;
+        not_noise_frames_[i] = 0;
+      } else if (++not_noise_frames_[i] >= forget_after) {
+        learnt_mass_[i] = 0.0f;
+      }
+      if (noise_only && !first) {
+        const float rate = 1.0f / std::max(learnt_mass_[i], min_mass);
+        for (int c = 0; c < others; ++c) {
+          const std::size_t at = static_cast<std::size_t>(c) * bins + i;
+          learnt_[at] += rate * (phase_[at] - learnt_[at]);
+        }
+      }
+    }
   }
   ++frames_;
 }

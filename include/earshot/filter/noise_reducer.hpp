@@ -4,6 +4,13 @@
 // - stationary noise: lambda_n(k) by minima-controlled recursive averaging (MCRA, Cohen & Berdugo 2001), with a
 //   speech-presence probability p(k): the smoothed indicator S > 6 S_min, S the power smoothed across frequency
 //   (a triangle of +-70 Hz, as MCRA's frequency smoothing) and over 70 ms, S_min its minimum over 1.5-3 s;
+// - what counts as noise (issue 14 item 1): MCRA alone takes any sound that plays for a second or two without a
+//   pause for noise. A bin may hold noise only where it is "fixed in place": its spatial signature (the phase of
+//   X_c X_0* for every channel c against channel 0, averaged over 0.15 s) matches the signature of the noise
+//   learnt so far (averaged over the frames that were noise), or it has matched its own 1 s average, without a
+//   power onset (6 dB over the last 0.5 s), for 5 s. Elsewhere lambda_n may fall but not rise, and the bin is
+//   never noise-only. A learnt signature that the bin has not shown for 4 s (a source that stopped) is forgotten.
+//   What is there from the first frame is taken for noise (nothing says it is not);
 // - reverberation and precedence: lambda_r(k) = gamma lambda_r'(k) + (1 - gamma) max(P'(k) - lambda_n'(k), 0),
 //   what the frames before held above the stationary noise, decaying as a diffuse field does (60 dB per RT60: per
 //   hop h the power falls by gamma = 10^(-6 h / RT60); filter.reverb_rt60_s; 0.5 s: gamma = 0.25 at a 50 ms hop),
@@ -15,11 +22,12 @@
 //   Taking most of xi from the previous frame keeps a noise-only bin's weight independent of this frame's
 //   periodogram (measured: with the plain maximum-likelihood xi the weight and the subtraction's residual are
 //   correlated and the fan wins again). xi_min = 0.003 (-25 dB) keeps every bin a small vote: soft, not a gate.
-// w goes to spectra::weight, and a hard noise-only decision to spectra::presence (0: p < 0.1 and the frequency-
-// smoothed power below 2 lambda_n; 1 otherwise: noise_reducer.cpp says why hard); the beamformer multiplies each
-// pair's (PHAT-normalised) cross-spectrum by w and learns the stationary noise's cross-spectrum per pair where
-// spectra::presence is 0 (dsp/noise_cross_spectra.hpp; beam/srp.hpp). In: num_channels x num_bins spectra of one
-// frame (one frame per hop). process() is noexcept, allocation-free and real-time safe.
+// w goes to spectra::weight, and a hard noise-only decision to spectra::presence (0: p < 0.1, the frequency-
+// smoothed power below 2 lambda_n and the bin fixed in place; 1 otherwise: noise_reducer.cpp says why hard); the
+// beamformer multiplies each pair's (PHAT-normalised) cross-spectrum by w and learns the stationary noise's
+// cross-spectrum per pair where spectra::presence is 0 (filter/noise_cross_spectra.hpp; beam/srp.hpp). In:
+// num_channels x num_bins spectra of one frame (one frame per hop). process() is noexcept, allocation-free and
+// real-time safe; its cost is O(channels x band bins).
 #pragma once
 
 #include <vector>
@@ -39,15 +47,29 @@ class noise_reducer {
   float reverb_power(int k) const noexcept { return reverb_[static_cast<std::size_t>(k - first_)]; }
   /// Per-hop power decay of the reverberation estimate (gamma above).
   float reverb_decay() const noexcept { return reverb_decay_; }
+  /// Whether bin k may hold noise in the frame last processed (fixed in place, above), for tests.
+  bool fixed_in_place(int k) const noexcept { return fixed_[static_cast<std::size_t>(k - first_)] != 0; }
 
  private:
+  void smooth_in_frequency(const std::vector<float>& in, std::vector<float>& out) const noexcept;
+  void update_signatures(const spectra& in) noexcept;
+
   int first_, last_, window_frames_, half_width_ = 0;
   double hop_s_ = 0.05;
   float reverb_decay_ = 0.0f;
   bool reverb_on_ = false;
-  int frames_ = 0, since_reset_ = 0;
+  int frames_ = 0, since_reset_ = 0, num_channels_ = 0;
   std::vector<float> smoothed_, minimum_, running_min_, presence_, noise_, reverb_, excess_, clean_;
   std::vector<float> power_, smoothed_f_;  // this frame: mean power over the channels, and smoothed in frequency
+  // Spatial signatures, (channels - 1) x band bins each: this frame's unit phase of X_c X_0*, its 0.15 s average,
+  // its 1 s average, and the learnt noise's average (over noise-only frames).
+  std::vector<cfloat> phase_, fast_, slow_, learnt_;
+  std::vector<float> learnt_mass_, level_;       // the learnt signature's weight; the 0.5 s power for onsets
+  std::vector<float> match_learnt_, match_own_;  // mean |fast - learnt|^2, |fast - slow|^2, then smoothed
+  std::vector<float> scratch_;
+  std::vector<int> steady_frames_, not_noise_frames_,
+      since_onset_;  // frames matching the own average; frames not noise
+  std::vector<unsigned char> fixed_;
 };
 
 }  // namespace earshot
