@@ -2,7 +2,6 @@
 #include "earshot/filter/noise_cross_spectra.hpp"
 
 #include <algorithm>
-#include <cmath>
 
 namespace earshot {
 
@@ -16,10 +15,6 @@ constexpr double noise_cross_s = 2.0;
 // While an average fills (its weight below 0.5 s of frames), each frame counts at most 1/(0.5 s of frames): a
 // sound present from the first frame is not taken for noise at once, a fan there from the start is learnt in ~1 s.
 constexpr double noise_start_s = 0.5;
-// A bin that has not been noise-only for this long forgets its estimates (issue 14 item 1): a fan is heard in
-// a talker's pauses, a loudspeaker that was taken for noise and has stopped or moved is not, and its
-// cross-spectrum must not be removed from it when it plays again. As the noise reducer's learnt signature.
-constexpr double noise_forget_s = 4.0;
 
 }  // namespace
 
@@ -32,9 +27,7 @@ noise_cross_spectra::noise_cross_spectra(const settings& s, const std::vector<st
       noise_(pairs_.size() * static_cast<std::size_t>(band_.count()), cfloat(0.0f, 0.0f)),
       power_(static_cast<std::size_t>(num_channels_) * band_.count(), 0.0f),
       mass_(static_cast<std::size_t>(band_.count()), 0.0f),
-      rate_(static_cast<std::size_t>(band_.count()), 0.0f),
-      busy_(static_cast<std::size_t>(band_.count()), 0),
-      forget_after_(std::max(1, static_cast<int>(std::lround(noise_forget_s * 1000.0 / s.hop_ms)))) {}
+      rate_(static_cast<std::size_t>(band_.count()), 0.0f) {}
 
 void noise_cross_spectra::begin_frame(const float* presence, const float* magnitude, int stride) noexcept {
   // Weighted by the bins' noise-only probability 1 - p, with exponential forgetting (2 s):
@@ -43,11 +36,6 @@ void noise_cross_spectra::begin_frame(const float* presence, const float* magnit
   for (int k = band.first; k <= band.last; ++k) {
     const auto b = static_cast<std::size_t>(k - band.first);
     const float absent = std::clamp(1.0f - presence[k], 0.0f, 1.0f);
-    if (absent > 0.5f) {
-      busy_[b] = 0;
-    } else if (++busy_[b] == forget_after_) {
-      forget(b);
-    }
     if (absent > 0.0f) mass_[b] = keep_ * mass_[b] + absent;  // the average ages only as it learns
     rate_[b] = absent / std::max(mass_[b], min_mass_);
   }
@@ -60,13 +48,6 @@ void noise_cross_spectra::begin_frame(const float* presence, const float* magnit
       np[b] += rate_[b] * (m[k] * m[k] - np[b]);
     }
   }
-}
-
-void noise_cross_spectra::forget(std::size_t b) noexcept {
-  const auto bins = static_cast<std::size_t>(band_.count());
-  mass_[b] = 0.0f;
-  for (std::size_t q = 0; q < pairs_.size(); ++q) noise_[q * bins + b] = cfloat(0.0f, 0.0f);
-  for (std::size_t c = 0; c < static_cast<std::size_t>(num_channels_); ++c) power_[c * bins + b] = 0.0f;
 }
 
 noise_cross_spectra::pair_estimate noise_cross_spectra::pair(std::size_t q) noexcept {

@@ -20,16 +20,17 @@ constexpr float noise_only_ratio = 2.0f;     // this and its smoothed power belo
 constexpr float xi_min = 0.003f;             // -25 dB: the smallest a-priori SNR; every bin keeps a small vote
 constexpr float decision_directed = 0.7f;    // share of the previous frame in the a-priori SNR
 // What is fixed in place (issue 14 item 1; docs/decisions.md, "The chain" step 2).
-constexpr double fast_s = 0.15;         // the frame's spatial signature, averaged over this
-constexpr double slow_s = 1.0;          // the bin's own recent signature
-constexpr double learnt_s = 2.0;        // the learnt noise's signature (as the noise cross-spectra's average)
-constexpr double learnt_start_s = 0.5;  // each frame counts at most 1 / (this many frames) while it fills
-constexpr double level_s = 0.5;         // the power an onset is measured against
-constexpr float onset_ratio = 4.0f;     // 6 dB over the last level_s: an onset
-constexpr float match_limit = 0.5f;     // mean |fast - other|^2 below this: the same signature
-constexpr double steady_s = 5.0;        // matching its own average this long without an onset: noise
-constexpr double holdoff_s = 0.05;      // no noise this long after an onset (one frame)
-constexpr double forget_s = 4.0;        // not noise this long: the learnt signature is gone
+constexpr double fast_s = 0.15;              // the frame's spatial signature, averaged over this
+constexpr double slow_s = 1.0;               // the bin's own recent signature
+constexpr double learnt_s = 2.0;             // the learnt noise's signature (as the noise cross-spectra's average)
+constexpr double learnt_start_s = 0.5;       // each frame counts at most 1 / (this many frames) while it fills
+constexpr double level_s = 0.5;              // the power an onset is measured against
+constexpr float onset_ratio = 4.0f;          // 6 dB over the last level_s: an onset
+constexpr float match_limit = 0.5f;          // mean |fast - other|^2 below this: the same signature
+constexpr double steady_s = 5.0;             // matching its own average this long without an onset: noise
+constexpr double holdoff_s = 0.05;           // no noise this long after an onset (one frame)
+constexpr double floor_rise_db_per_s = 4.0;  // the floor (a minimum of the smoothed power) rises at most this fast
+constexpr float floor_ratio = 2.0f;          // smoothed power below this times the floor: back near the floor
 
 float coefficient(double tau_s, double hop_s) { return static_cast<float>(std::exp(-hop_s / tau_s)); }
 int frames_of(double s, double hop_s) { return std::max(1, static_cast<int>(std::lround(s / hop_s))); }
@@ -43,12 +44,11 @@ noise_reducer::noise_reducer(const settings& s, int first_bin, int last_bin)
       num_channels_(s.num_channels) {
   const auto n = static_cast<std::size_t>(std::max(0, last_ - first_ + 1));
   for (auto* v : {&smoothed_, &minimum_, &running_min_, &presence_, &noise_, &reverb_, &excess_, &clean_, &power_,
-                  &smoothed_f_, &learnt_mass_, &level_, &match_learnt_, &match_own_, &scratch_})
+                  &smoothed_f_, &floor_, &learnt_mass_, &level_, &match_learnt_, &match_own_, &scratch_})
     v->assign(n, 0.0f);
   const auto m = n * static_cast<std::size_t>(std::max(0, num_channels_ - 1));
   for (auto* v : {&phase_, &fast_, &slow_, &learnt_}) v->assign(m, cfloat(0.0f, 0.0f));
   steady_frames_.assign(n, 0);
-  not_noise_frames_.assign(n, 0);
   since_onset_.assign(n, 0);
   fixed_.assign(n, 1);
   const double bin_hz = s.sample_rate_hz / s.frame_samples;
@@ -121,8 +121,8 @@ void noise_reducer::process(spectra& inout) noexcept {
               a_d = coefficient(noise_s, hop_s_), a_l = coefficient(level_s, hop_s_),
               keep_learnt = coefficient(learnt_s, hop_s_);
   const float min_mass = static_cast<float>(frames_of(learnt_start_s, hop_s_));
-  const int steady_needed = frames_of(steady_s, hop_s_), forget_after = frames_of(forget_s, hop_s_),
-            holdoff = frames_of(holdoff_s, hop_s_);
+  const int steady_needed = frames_of(steady_s, hop_s_), holdoff = frames_of(holdoff_s, hop_s_);
+  const auto floor_rise = static_cast<float>(std::pow(10.0, floor_rise_db_per_s * hop_s_ / 10.0));
   const int channels = inout.num_channels;
   const bool first = frames_ == 0;
   const bool reset = ++since_reset_ >= window_frames_;
@@ -170,6 +170,7 @@ void noise_reducer::process(spectra& inout) noexcept {
     if (first) {
       smoothed_[i] = minimum_[i] = running_min_[i] = pf;
       noise_[i] = p;
+      floor_[i] = pf;
     } else {
       smoothed_[i] = a_s * smoothed_[i] + (1.0f - a_s) * pf;
       minimum_[i] = std::min(minimum_[i], smoothed_[i]);
@@ -181,8 +182,13 @@ void noise_reducer::process(spectra& inout) noexcept {
       const float present = smoothed_[i] > presence_ratio * minimum_[i] ? 1.0f : 0.0f;
       presence_[i] = a_p * presence_[i] + (1.0f - a_p) * present;
       const float a = a_d + (1.0f - a_d) * presence_[i];
-      // A sound that is not fixed in place is no noise, however long it plays: the estimate may fall, not rise.
-      if (fixed || p < noise_[i]) noise_[i] = a * noise_[i] + (1.0f - a) * p;
+      // A sound that is not fixed in place is no noise, however long it plays: there the estimate may fall, and
+      // rise only while the bin is back near its floor (what was there before: a fan heard again in a pause).
+      // The floor is no estimate below: lambda_n >= floor.
+      floor_[i] = std::min(smoothed_[i], floor_[i] * floor_rise);
+      const bool near_floor = smoothed_[i] < floor_ratio * floor_[i];
+      if (fixed || near_floor || p < noise_[i]) noise_[i] = a * noise_[i] + (1.0f - a) * p;
+      noise_[i] = std::max(noise_[i], floor_[i]);
     }
     // The reverberant tail and the precedence of the direct sound: what the frames before held above the
     // stationary noise, decaying by the room's gamma per hop and normalised so that a sound held steady counts as
@@ -205,20 +211,15 @@ void noise_reducer::process(spectra& inout) noexcept {
     // a talker's fricatives: measured up to 7 times the noise floor in a two-talker scene), and a soft weight there
     // teaches the cross-spectrum average the talkers' own correlation, which is then subtracted from them. So a
     // bin is noise only where MCRA's presence is below 0.1, its frequency-smoothed power below 2 lambda_n (the
-    // smoothed power, not this bin's: a steady noise passes nearly always, with little bias from the test), and
-    // it is fixed in place.
-    const bool noise_only = fixed && presence_[i] < noise_only_presence && pf < noise_only_ratio * noise;
+    // smoothed power, not this bin's: a steady noise passes nearly always, with little bias from the test). That
+    // lambda_n cannot rise to a sound not fixed in place keeps such a sound out of it (measured: also requiring
+    // "fixed" here left the demo's fan unlearnt in the talker's pauses, flagged active in 87 % of them).
+    const bool noise_only = presence_[i] < noise_only_presence && pf < noise_only_ratio * noise;
     presence[k] = noise_only ? 0.0f : 1.0f;
     excess_[i] = std::max(p - noise, 0.0f);
-    // The learnt signature: averaged over the noise-only frames as the noise cross-spectra are, forgotten when
-    // the bin has not been noise for forget_s (what was learnt has stopped or moved).
+    // The learnt signature: averaged over the noise-only frames as the noise cross-spectra are.
     if (others >= 1) {
-      if (noise_only) {
-        learnt_mass_[i] = keep_learnt * learnt_mass_[i] + 1.0f;
-        not_noise_frames_[i] = 0;
-      } else if (++not_noise_frames_[i] >= forget_after) {
-        learnt_mass_[i] = 0.0f;
-      }
+      if (noise_only) learnt_mass_[i] = keep_learnt * learnt_mass_[i] + 1.0f;
       if (noise_only && !first) {
         const float rate = 1.0f / std::max(learnt_mass_[i], min_mass);
         for (int c = 0; c < others; ++c) {

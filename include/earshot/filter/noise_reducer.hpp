@@ -61,14 +61,15 @@ class noise_reducer {
   int frames_ = 0, since_reset_ = 0, num_channels_ = 0;
   std::vector<float> smoothed_, minimum_, running_min_, presence_, noise_, reverb_, excess_, clean_;
   std::vector<float> power_, smoothed_f_;  // this frame: mean power over the channels, and smoothed in frequency
+  std::vector<float>
+      floor_;  // a minimum of the smoothed power that rises at most floor_rise_db_per_s (issue 14 item 1)
   // Spatial signatures, (channels - 1) x band bins each: this frame's unit phase of X_c X_0*, its 0.15 s average,
   // its 1 s average, and the learnt noise's average (over noise-only frames).
   std::vector<cfloat> phase_, fast_, slow_, learnt_;
   std::vector<float> learnt_mass_, level_;       // the learnt signature's weight; the 0.5 s power for onsets
   std::vector<float> match_learnt_, match_own_;  // mean |fast - learnt|^2, |fast - slow|^2, then smoothed
   std::vector<float> scratch_;
-  std::vector<int> steady_frames_, not_noise_frames_,
-      since_onset_;  // frames matching the own average; frames not noise
+  std::vector<int> steady_frames_, since_onset_;  // frames matching the own average; frames since an onset
   std::vector<unsigned char> fixed_;
 };
 
