@@ -30,7 +30,7 @@ constexpr float match_limit = 0.5f;          // mean |fast - other|^2 below this
 constexpr double steady_s = 5.0;             // matching its own average this long without an onset: noise
 constexpr double holdoff_s = 0.05;           // no noise this long after an onset (one frame)
 constexpr double floor_rise_db_per_s = 4.0;  // the floor (a minimum of the smoothed power) rises at most this fast
-constexpr float floor_ratio = 2.0f;          // smoothed power below this times the floor: back near the floor
+constexpr float floor_ratio = 1.5f;          // smoothed power below this times the floor: back near the floor
 
 float coefficient(double tau_s, double hop_s) { return static_cast<float>(std::exp(-hop_s / tau_s)); }
 int frames_of(double s, double hop_s) { return std::max(1, static_cast<int>(std::lround(s / hop_s))); }
@@ -167,6 +167,7 @@ void noise_reducer::process(spectra& inout) noexcept {
     // This frame is weighed against the noise estimated from the frames before it (MCRA's estimate is for the
     // next frame): at an onset the update below already takes in part of the onset.
     const float noise = first ? p : noise_[i];
+    bool near_floor = true;
     if (first) {
       smoothed_[i] = minimum_[i] = running_min_[i] = pf;
       noise_[i] = p;
@@ -186,7 +187,7 @@ void noise_reducer::process(spectra& inout) noexcept {
       // rise only while the bin is back near its floor (what was there before: a fan heard again in a pause).
       // The floor is no estimate below: lambda_n >= floor.
       floor_[i] = std::min(smoothed_[i], floor_[i] * floor_rise);
-      const bool near_floor = smoothed_[i] < floor_ratio * floor_[i];
+      near_floor = smoothed_[i] < floor_ratio * floor_[i];
       if (fixed || near_floor || p < noise_[i]) noise_[i] = a * noise_[i] + (1.0f - a) * p;
       noise_[i] = std::max(noise_[i], floor_[i]);
     }
@@ -214,7 +215,7 @@ void noise_reducer::process(spectra& inout) noexcept {
     // smoothed power, not this bin's: a steady noise passes nearly always, with little bias from the test). That
     // lambda_n cannot rise to a sound not fixed in place keeps such a sound out of it (measured: also requiring
     // "fixed" here left the demo's fan unlearnt in the talker's pauses, flagged active in 87 % of them).
-    const bool noise_only = presence_[i] < noise_only_presence && pf < noise_only_ratio * noise;
+    const bool noise_only = near_floor && presence_[i] < noise_only_presence && pf < noise_only_ratio * noise;
     presence[k] = noise_only ? 0.0f : 1.0f;
     excess_[i] = std::max(p - noise, 0.0f);
     // The learnt signature: averaged over the noise-only frames as the noise cross-spectra are.
