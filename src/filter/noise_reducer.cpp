@@ -185,7 +185,7 @@ void noise_reducer::process(spectra& inout) noexcept {
       const float a = a_d + (1.0f - a_d) * presence_[i];
       // A sound that is not fixed in place is no noise, however long it plays: there the estimate may fall, and
       // rise only while the bin is back near its floor (what was there before: a fan heard again in a pause).
-      // The floor is no estimate below: lambda_n >= floor.
+      // And lambda_n never sits below the floor (measured: the demo's fan, learnt only in pauses, then stays noise).
       floor_[i] = std::min(smoothed_[i], floor_[i] * floor_rise);
       near_floor = smoothed_[i] < floor_ratio * floor_[i];
       if (fixed || near_floor || p < noise_[i]) noise_[i] = a * noise_[i] + (1.0f - a) * p;
@@ -212,9 +212,10 @@ void noise_reducer::process(spectra& inout) noexcept {
     // a talker's fricatives: measured up to 7 times the noise floor in a two-talker scene), and a soft weight there
     // teaches the cross-spectrum average the talkers' own correlation, which is then subtracted from them. So a
     // bin is noise only where MCRA's presence is below 0.1, its frequency-smoothed power below 2 lambda_n (the
-    // smoothed power, not this bin's: a steady noise passes nearly always, with little bias from the test). That
-    // lambda_n cannot rise to a sound not fixed in place keeps such a sound out of it (measured: also requiring
-    // "fixed" here left the demo's fan unlearnt in the talker's pauses, flagged active in 87 % of them).
+    // smoothed power, not this bin's: a steady noise passes nearly always, with little bias from the test), and
+    // only near the floor (a talker's gaps and reverberant tails lie above it). That lambda_n cannot rise to a
+    // sound not fixed in place keeps such a sound out of it; requiring "fixed" here too left the demo's fan
+    // unlearnt in the talker's pauses (measured: flagged active in 87 % of them).
     const bool noise_only = near_floor && presence_[i] < noise_only_presence && pf < noise_only_ratio * noise;
     presence[k] = noise_only ? 0.0f : 1.0f;
     excess_[i] = std::max(p - noise, 0.0f);

@@ -5,12 +5,12 @@
 //   speech-presence probability p(k): the smoothed indicator S > 6 S_min, S the power smoothed across frequency
 //   (a triangle of +-70 Hz, as MCRA's frequency smoothing) and over 70 ms, S_min its minimum over 1.5-3 s;
 // - what counts as noise (issue 14 item 1): MCRA alone takes any sound that plays for a second or two without a
-//   pause for noise. A bin may hold noise only where it is "fixed in place": its spatial signature (the phase of
-//   X_c X_0* for every channel c against channel 0, averaged over 0.15 s) matches the signature of the noise
-//   learnt so far (averaged over the frames that were noise), or it has matched its own 1 s average, without a
-//   power onset (6 dB over the last 0.5 s), for 5 s. Elsewhere lambda_n may fall but not rise, and the bin is
-//   never noise-only. A learnt signature that the bin has not shown for 4 s (a source that stopped) is forgotten.
-//   What is there from the first frame is taken for noise (nothing says it is not);
+//   pause for noise. lambda_n may rise only where the bin is "fixed in place" or back near its floor. Fixed in
+//   place: its spatial signature (the phase of X_c X_0* for every channel c against channel 0, averaged over
+//   0.15 s) matches the signature learnt from the noise-only frames, or it has matched its own 1 s average,
+//   without a power onset (6 dB over the last 0.5 s), for 5 s. Near its floor: the smoothed power S below 1.5 x
+//   a minimum of S that rises at most 4 dB/s (a fan heard again in a talker's pause). Elsewhere lambda_n may
+//   fall but not rise, and it never sits below the floor. What is there from the first frame is taken for noise;
 // - reverberation and precedence: lambda_r(k) = gamma lambda_r'(k) + (1 - gamma) max(P'(k) - lambda_n'(k), 0),
 //   what the frames before held above the stationary noise, decaying as a diffuse field does (60 dB per RT60: per
 //   hop h the power falls by gamma = 10^(-6 h / RT60); filter.reverb_rt60_s; 0.5 s: gamma = 0.25 at a 50 ms hop),
@@ -23,7 +23,7 @@
 //   periodogram (measured: with the plain maximum-likelihood xi the weight and the subtraction's residual are
 //   correlated and the fan wins again). xi_min = 0.003 (-25 dB) keeps every bin a small vote: soft, not a gate.
 // w goes to spectra::weight, and a hard noise-only decision to spectra::presence (0: p < 0.1, the frequency-
-// smoothed power below 2 lambda_n and the bin fixed in place; 1 otherwise: noise_reducer.cpp says why hard); the
+// smoothed power below 2 lambda_n, and S near the floor; 1 otherwise: noise_reducer.cpp says why hard); the
 // beamformer multiplies each pair's (PHAT-normalised) cross-spectrum by w and learns the stationary noise's
 // cross-spectrum per pair where spectra::presence is 0 (filter/noise_cross_spectra.hpp; beam/srp.hpp). In:
 // num_channels x num_bins spectra of one frame (one frame per hop). process() is noexcept, allocation-free and
