@@ -36,7 +36,7 @@ void noise_cross_spectra::begin_frame(const float* presence, const float* magnit
   for (int k = band.first; k <= band.last; ++k) {
     const auto b = static_cast<std::size_t>(k - band.first);
     const float absent = std::clamp(1.0f - presence[k], 0.0f, 1.0f);
-    mass_[b] = keep_ * mass_[b] + absent;
+    if (absent > 0.0f) mass_[b] = keep_ * mass_[b] + absent;  // the average ages only as it learns
     rate_[b] = absent / std::max(mass_[b], min_mass_);
   }
   // The noise's own power per channel, averaged the same way: the coherence of its cross-spectra.

@@ -6,7 +6,8 @@
 // each frame counted by 1 - p(k), p the noise reducer's presence decision spectra::presence (0 or 1); the noise's
 // own power N_ii per channel is averaged the same way. Only the estimate's significant part is removed: shrunk by
 // max(0, 1 - 1 / (M coh^2)), M = 2 x the average's weight (its effective frame count), coh its coherence, so
-// that the random cross-spectrum an average of sensor noise keeps is not removed from every frame.
+// that the random cross-spectrum an average of sensor noise keeps is not removed from every frame. A bin's
+// average ages only in the frames it learns from (a fan heard only in a talker's pauses keeps its estimate).
 // Per frame: begin_frame() once (rates from presence, N_ii from |X_i|), then pair(q).clean(b, c) for the pair's
 // band bins. In: band bins of one frame. All per-frame calls are noexcept and allocation-free.
 #pragma once
