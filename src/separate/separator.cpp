@@ -13,14 +13,14 @@ struct separator::slot_state {
   std::int64_t id = 0;
   std::int64_t next_sample = 0;  // input sample index of this frame's output
   std::int64_t last_first = 0;   // first sample of the last frame synthesised
-  std::vector<cfloat> d, w;      // nk x m: steering vector and weights
-  std::vector<cfloat> y;         // nk: beam output
-  std::vector<float> gain;       // nk: post-filter gain
-  std::vector<float> clean;      // nk: previous frame's |G y|^2 (decision-directed SNR)
+  std::vector<cfloat> d, w;      // nk x m: steering vector and weights (held over the frame's sub-frames)
+  std::vector<cfloat> y;         // q x nk: beam output per sub-frame
+  std::vector<float> gain;       // q x nk: post-filter gain per sub-frame
+  std::vector<float> clean;      // nk: previous sub-frame's |G y|^2 (decision-directed SNR)
   std::vector<float> share;      // nk: the track's share of the bin among the tracks' directions
   std::vector<float> tail;       // nk: |y|^2 held and decaying as the room's reverberation does
   std::vector<cfloat> r;         // nk x m x m: interference-plus-noise cross-spectra
-  std::vector<float> acc;        // n: overlap-add accumulator
+  std::vector<float> acc;        // ns: overlap-add accumulator
   std::vector<float> out;        // this frame's output samples
   int count = 0;
   double agc_level = 0;
@@ -81,6 +81,17 @@ float quadratic(const cfloat* a, const cfloat* w, int m) noexcept {
 
 }  // namespace
 
+namespace {
+
+/// The power of two nearest to x (at least 1).
+int nearest_power_of_two(double x) noexcept {
+  int p = 1;
+  while (p * 2 <= x) p *= 2;
+  return x - p > 2.0 * p - x ? 2 * p : p;
+}
+
+}  // namespace
+
 separator::separator(const settings& s, const separate_options& o)
     : opt_(o),
       m_(s.num_channels),
@@ -88,44 +99,100 @@ separator::separator(const settings& s, const separate_options& o)
       hop_(s.hop_samples),
       fs_(s.sample_rate_hz),
       c_(s.speed_of_sound_m_s),
-      mics_(s.mics_array_frame()),
-      ifft_(static_cast<std::size_t>(s.frame_samples), 1, true) {
-  const int nb = n_ / 2 + 1;
-  k0_ = std::clamp(static_cast<int>(std::ceil(o.min_freq_hz * n_ / fs_)), 1, nb - 1);
-  k1_ = std::clamp(static_cast<int>(std::floor(o.max_freq_hz * n_ / fs_)), k0_, nb - 1);
+      mics_(s.mics_array_frame()) {
+  // The separator's own STFT: ns-sample Hann frames every hs samples, q of them per pipeline hop, all inside the
+  // pipeline's frame (starting at off_), so that every sub-frame is computed from one frame's samples. Without a
+  // shorter frame that fits, the pipeline's own STFT (direct_).
+  const auto h = hann_window(static_cast<std::size_t>(n_));
+  ns_ = n_;
+  hs_ = hop_;
+  q_ = 1;
+  off_ = 0;
+  direct_ = true;
+  if (o.stft_s > 0) {
+    const int ns = nearest_power_of_two(o.stft_s * fs_);
+    if (ns >= 16 && ns < n_) {
+      int q = std::max(1, static_cast<int>(std::ceil(hop_ / (std::clamp(o.stft_hop_fraction, 0.05, 1.0) * ns))));
+      while (hop_ % q != 0) ++q;
+      const int hs = hop_ / q;
+      const int span = hop_ - hs + ns;
+      const int off = (n_ - span) / 2;
+      if (span <= n_ && h[static_cast<std::size_t>(off)] > 1e-3f) {
+        ns_ = ns;
+        hs_ = hs;
+        q_ = q;
+        off_ = off;
+        direct_ = false;
+      }
+    }
+  }
+  const int nb = ns_ / 2 + 1;
+  k0_ = std::clamp(static_cast<int>(std::ceil(o.min_freq_hz * ns_ / fs_)), 1, nb - 1);
+  k1_ = std::clamp(static_cast<int>(std::floor(o.max_freq_hz * ns_ / fs_)), k0_, nb - 1);
   nk_ = k1_ - k0_ + 1;
   preroll_ = std::max(0, static_cast<int>(std::lround(o.preroll_s * fs_ / hop_)));
   omega_.resize(static_cast<std::size_t>(nk_));
-  for (int k = 0; k < nk_; ++k) omega_[static_cast<std::size_t>(k)] = 2.0 * std::numbers::pi * (k0_ + k) * fs_ / n_;
-  // Least-squares synthesis window: g = h / sum_j h(n + jH)^2 over the frames that overlap sample n.
-  const auto h = hann_window(static_cast<std::size_t>(n_));
-  synth_.resize(static_cast<std::size_t>(n_));
-  for (int i = 0; i < n_; ++i) {
+  for (int k = 0; k < nk_; ++k) omega_[static_cast<std::size_t>(k)] = 2.0 * std::numbers::pi * (k0_ + k) * fs_ / ns_;
+  // Least-squares synthesis window: g = hs / sum_j hs(n + jH)^2 over the sub-frames that overlap sample n.
+  const auto hw = hann_window(static_cast<std::size_t>(ns_));
+  synth_.resize(static_cast<std::size_t>(ns_));
+  for (int i = 0; i < ns_; ++i) {
     double den = 0;
-    for (int j = i % hop_; j < n_; j += hop_)
-      den += static_cast<double>(h[static_cast<std::size_t>(j)]) * h[static_cast<std::size_t>(j)];
-    synth_[static_cast<std::size_t>(i)] = den > 1e-12 ? static_cast<float>(h[static_cast<std::size_t>(i)] / den) : 0.0f;
+    for (int j = i % hs_; j < ns_; j += hs_)
+      den += static_cast<double>(hw[static_cast<std::size_t>(j)]) * hw[static_cast<std::size_t>(j)];
+    synth_[static_cast<std::size_t>(i)] =
+        den > 1e-12 ? static_cast<float>(hw[static_cast<std::size_t>(i)] / den) : 0.0f;
   }
+  // Analysis: the pipeline frame's samples back from its spectra (the inverse FFT over its Hann window), each
+  // sub-frame windowed by the sub-frame's Hann window: unwindow_[j x ns + t] = hw(t) / (n h(off + j hs + t)).
+  const int nb_pipe = n_ / 2 + 1;
+  if (!direct_) {
+    recon_ = std::make_unique<inverse_real_fft>(static_cast<std::size_t>(n_), static_cast<std::size_t>(m_));
+    sub_fft_ = std::make_unique<real_fft>(static_cast<std::size_t>(ns_),
+                                          static_cast<std::size_t>(m_) * static_cast<std::size_t>(q_));
+    unwindow_.resize(static_cast<std::size_t>(q_) * static_cast<std::size_t>(ns_));
+    for (int j = 0; j < q_; ++j)
+      for (int t = 0; t < ns_; ++t)
+        unwindow_[static_cast<std::size_t>(j * ns_ + t)] =
+            static_cast<float>(hw[static_cast<std::size_t>(t)] /
+                               (static_cast<double>(n_) * h[static_cast<std::size_t>(off_ + j * hs_ + t)]));
+  }
+  // The noise reducer's presence (per pipeline bin) averaged over the pipeline bins of each sub-frame bin.
+  presence_lo_.resize(static_cast<std::size_t>(nk_));
+  presence_hi_.resize(static_cast<std::size_t>(nk_));
+  for (int k = 0; k < nk_; ++k) {
+    const double ratio = static_cast<double>(n_) / ns_;
+    const double centre = (k0_ + k) * ratio;
+    presence_lo_[static_cast<std::size_t>(k)] =
+        std::clamp(static_cast<int>(std::ceil(centre - 0.5 * ratio)), 0, nb_pipe - 1);
+    presence_hi_[static_cast<std::size_t>(k)] = std::clamp(
+        std::max(presence_lo_[static_cast<std::size_t>(k)], static_cast<int>(std::ceil(centre + 0.5 * ratio)) - 1), 0,
+        nb_pipe - 1);
+  }
+  ifft_ = std::make_unique<inverse_real_fft>(static_cast<std::size_t>(ns_), 1, true);
   const auto mm = static_cast<std::size_t>(m_) * static_cast<std::size_t>(m_);
-  const auto frame_size = static_cast<std::size_t>(m_) * static_cast<std::size_t>(nk_);
+  const auto sub_size = static_cast<std::size_t>(m_) * static_cast<std::size_t>(nk_);
+  const auto frame_size = static_cast<std::size_t>(q_) * sub_size;
+  const auto qnk = static_cast<std::size_t>(q_) * static_cast<std::size_t>(nk_);
   ring_.assign(static_cast<std::size_t>(preroll_ + 1) * frame_size, cfloat{});
   ring_p_.assign(static_cast<std::size_t>(preroll_ + 1) * static_cast<std::size_t>(nk_), 0.0f);
+  shadow_x_.assign(frame_size, cfloat{});
   mix_r_.assign(static_cast<std::size_t>(nk_) * mm, cfloat{});
   noise_r_.assign(static_cast<std::size_t>(nk_) * mm, cfloat{});
-  tail_decay_ = static_cast<float>(std::pow(10.0, -6.0 * hop_ / (fs_ * std::max(o.tail_rt60_s, 1e-3))));
-  rate_ = static_cast<float>(std::min(1.0, hop_ / (fs_ * std::max(o.interference_s, 1e-3))));
+  tail_decay_ = static_cast<float>(std::pow(10.0, -6.0 * hs_ / (fs_ * std::max(o.tail_rt60_s, 1e-3))));
+  rate_ = static_cast<float>(std::min(1.0, hs_ / (fs_ * std::max(o.interference_s, 1e-3))));
   for (int i = 0; i < max_tracks; ++i) {
     auto st = std::make_unique<slot_state>();
-    st->d.assign(frame_size, cfloat{});
-    st->w.assign(frame_size, cfloat{});
-    st->y.assign(static_cast<std::size_t>(nk_), cfloat{});
-    st->gain.assign(static_cast<std::size_t>(nk_), 1.0f);
+    st->d.assign(sub_size, cfloat{});
+    st->w.assign(sub_size, cfloat{});
+    st->y.assign(qnk, cfloat{});
+    st->gain.assign(qnk, 1.0f);
     st->clean.assign(static_cast<std::size_t>(nk_), 0.0f);
     st->share.assign(static_cast<std::size_t>(nk_), 1.0f);
     st->tail.assign(static_cast<std::size_t>(nk_), 0.0f);
     st->r.assign(static_cast<std::size_t>(nk_) * mm, cfloat{});
-    st->acc.assign(static_cast<std::size_t>(n_), 0.0f);
-    st->out.assign(static_cast<std::size_t>(preroll_ + 1) * hop_ + n_, 0.0f);
+    st->acc.assign(static_cast<std::size_t>(ns_), 0.0f);
+    st->out.assign(static_cast<std::size_t>(preroll_ + 1) * hop_ + ns_, 0.0f);
     slots_.push_back(std::move(st));
   }
   out_.resize(max_tracks);
@@ -148,13 +215,43 @@ separator::~separator() = default;
 const cfloat* separator::ring_frame(int age) const noexcept {
   const int cap = preroll_ + 1;
   const int i = ((ring_head_ - age) % cap + cap) % cap;
-  return ring_.data() + static_cast<std::size_t>(i) * m_ * nk_;
+  return ring_.data() + static_cast<std::size_t>(i) * q_ * m_ * nk_;
 }
 
 const float* separator::ring_presence(int age) const noexcept {
   const int cap = preroll_ + 1;
   const int i = ((ring_head_ - age) % cap + cap) % cap;
   return ring_p_.data() + static_cast<std::size_t>(i) * nk_;
+}
+
+void separator::analyse(const spectra& x, cfloat* out) const noexcept {
+  const auto sub_size = static_cast<std::size_t>(m_) * static_cast<std::size_t>(nk_);
+  if (direct_) {
+    for (int c = 0; c < m_; ++c)
+      std::memcpy(out + static_cast<std::size_t>(c) * nk_, x.channel(c) + k0_, sizeof(cfloat) * nk_);
+    return;
+  }
+  const int nb = n_ / 2 + 1;
+  cfloat* in = recon_->input();
+  for (int c = 0; c < m_; ++c)
+    std::memcpy(in + static_cast<std::size_t>(c) * nb, x.channel(c), sizeof(cfloat) * static_cast<std::size_t>(nb));
+  recon_->execute();
+  const float* t = recon_->output();
+  float* sub = sub_fft_->input();
+  for (int j = 0; j < q_; ++j)
+    for (int c = 0; c < m_; ++c) {
+      const float* src = t + static_cast<std::size_t>(c) * n_ + off_ + j * hs_;
+      const float* u = unwindow_.data() + static_cast<std::size_t>(j) * ns_;
+      float* d = sub + static_cast<std::size_t>(j * m_ + c) * ns_;
+      for (int i = 0; i < ns_; ++i) d[i] = src[i] * u[i];
+    }
+  sub_fft_->execute();
+  const cfloat* f = sub_fft_->output();
+  const int nbs = ns_ / 2 + 1;
+  for (int j = 0; j < q_; ++j)
+    for (int c = 0; c < m_; ++c)
+      std::memcpy(out + static_cast<std::size_t>(j) * sub_size + static_cast<std::size_t>(c) * nk_,
+                  f + static_cast<std::size_t>(j * m_ + c) * nbs + k0_, sizeof(cfloat) * nk_);
 }
 
 void separator::steer(slot_state& st, vec3 p) noexcept {
@@ -170,52 +267,60 @@ void separator::steer(slot_state& st, vec3 p) noexcept {
   }
 }
 
-void separator::beam(slot_state& st, const cfloat* frame) noexcept {
+void separator::weights(slot_state& st) noexcept {
   const auto mm = static_cast<std::size_t>(m_) * m_;
   const float inv_m = 1.0f / static_cast<float>(m_);
   for (int k = 0; k < nk_; ++k) {
     const cfloat* d = st.d.data() + static_cast<std::size_t>(k) * m_;
     cfloat* w = st.w.data() + static_cast<std::size_t>(k) * m_;
-    if (opt_.method == separate_method::mvdr) {
-      const cfloat* r = st.r.data() + static_cast<std::size_t>(k) * mm;
-      float tr = 0, tr_mix = 0;
-      for (int i = 0; i < m_; ++i) {
-        tr += r[i * m_ + i].real();
-        tr_mix += mix_r_[static_cast<std::size_t>(k) * mm + static_cast<std::size_t>(i) * m_ + i].real();
-      }
-      const float delta = opt_.loading * std::max(tr, 1e-3f * tr_mix) * inv_m + 1e-30f;
-      // The learnt estimate plus a model: the other tracks' direct paths and a diffuse field, at the mixture's
-      // mean power in this bin.
-      const float p_mix = tr_mix * inv_m;
-      const float* gam = diffuse_.data() + static_cast<std::size_t>(k) * mm;
-      for (std::size_t e = 0; e < mm; ++e) model_[e] = r[e] + opt_.diffuse_weight * p_mix * gam[e];
-      for (const auto& o : slots_) {
-        if (!o->used || o.get() == &st) continue;
-        const cfloat* db = o->d.data() + static_cast<std::size_t>(k) * m_;
-        const float a = opt_.null_weight * p_mix;
-        for (int i = 0; i < m_; ++i)
-          for (int j = 0; j < m_; ++j) model_[static_cast<std::size_t>(i * m_ + j)] += a * db[i] * std::conj(db[j]);
-      }
-      solve_hpd(model_.data(), delta, d, solve_.data(), chol_.data(), m_);
-      cfloat den{};
-      for (int i = 0; i < m_; ++i) den += std::conj(d[i]) * solve_[static_cast<std::size_t>(i)];
-      const float dr = den.real();
-      if (dr > 0 && std::isfinite(dr)) {
-        for (int i = 0; i < m_; ++i) w[i] = solve_[static_cast<std::size_t>(i)] / dr;
-      } else {
-        for (int i = 0; i < m_; ++i) w[i] = d[i] * inv_m;
-      }
+    if (opt_.method != separate_method::mvdr) {
+      for (int i = 0; i < m_; ++i) w[i] = d[i] * inv_m;
+      continue;
+    }
+    const cfloat* r = st.r.data() + static_cast<std::size_t>(k) * mm;
+    float tr = 0, tr_mix = 0;
+    for (int i = 0; i < m_; ++i) {
+      tr += r[i * m_ + i].real();
+      tr_mix += mix_r_[static_cast<std::size_t>(k) * mm + static_cast<std::size_t>(i) * m_ + i].real();
+    }
+    const float delta = opt_.loading * std::max(tr, 1e-3f * tr_mix) * inv_m + 1e-30f;
+    // The learnt estimate plus a model: the other tracks' direct paths and a diffuse field, at the mixture's
+    // mean power in this bin.
+    const float p_mix = tr_mix * inv_m;
+    const float* gam = diffuse_.data() + static_cast<std::size_t>(k) * mm;
+    for (std::size_t e = 0; e < mm; ++e) model_[e] = r[e] + opt_.diffuse_weight * p_mix * gam[e];
+    for (const auto& o : slots_) {
+      if (!o->used || o.get() == &st) continue;
+      const cfloat* db = o->d.data() + static_cast<std::size_t>(k) * m_;
+      const float a = opt_.null_weight * p_mix;
+      for (int i = 0; i < m_; ++i)
+        for (int j = 0; j < m_; ++j) model_[static_cast<std::size_t>(i * m_ + j)] += a * db[i] * std::conj(db[j]);
+    }
+    solve_hpd(model_.data(), delta, d, solve_.data(), chol_.data(), m_);
+    cfloat den{};
+    for (int i = 0; i < m_; ++i) den += std::conj(d[i]) * solve_[static_cast<std::size_t>(i)];
+    const float dr = den.real();
+    if (dr > 0 && std::isfinite(dr)) {
+      for (int i = 0; i < m_; ++i) w[i] = solve_[static_cast<std::size_t>(i)] / dr;
     } else {
       for (int i = 0; i < m_; ++i) w[i] = d[i] * inv_m;
     }
-    cfloat y{};
-    for (int i = 0; i < m_; ++i) y += std::conj(w[i]) * frame[static_cast<std::size_t>(i) * nk_ + k];
-    st.y[static_cast<std::size_t>(k)] = y;
   }
 }
 
-void separator::dominance(const cfloat* frame) noexcept {
+void separator::beam(slot_state& st, const cfloat* sub, int j) noexcept {
+  cfloat* y = st.y.data() + static_cast<std::size_t>(j) * nk_;
+  for (int k = 0; k < nk_; ++k) {
+    const cfloat* w = st.w.data() + static_cast<std::size_t>(k) * m_;
+    cfloat v{};
+    for (int i = 0; i < m_; ++i) v += std::conj(w[i]) * sub[static_cast<std::size_t>(i) * nk_ + k];
+    y[k] = v;
+  }
+}
+
+void separator::dominance(const cfloat* sub, int j) noexcept {
   const float beta = opt_.dominance_power;
+  const auto base = static_cast<std::size_t>(j) * nk_;
   if (opt_.share_from_beams) {
     // A track's share against the others' beams now, or their reverberant tails (what their recent power leaves,
     // decaying as the room does) where those are larger.
@@ -223,28 +328,28 @@ void separator::dominance(const cfloat* frame) noexcept {
       const auto kk = static_cast<std::size_t>(k);
       for (auto& a : slots_) {
         if (!a->used) continue;
-        const float own = std::pow(std::norm(a->y[kk]) + 1e-30f, beta);
+        const float own = std::pow(std::norm(a->y[base + kk]) + 1e-30f, beta);
         float others = 0;
         for (const auto& b : slots_)
           if (b->used && b.get() != a.get())
-            others += std::pow(std::max(std::norm(b->y[kk]), opt_.tail_weight * b->tail[kk]) + 1e-30f, beta);
+            others += std::pow(std::max(std::norm(b->y[base + kk]), opt_.tail_weight * b->tail[kk]) + 1e-30f, beta);
         a->share[kk] = own / (own + others);
       }
       for (auto& b : slots_)
-        if (b->used) b->tail[kk] = std::max(std::norm(b->y[kk]), tail_decay_ * b->tail[kk]);
+        if (b->used) b->tail[kk] = std::max(std::norm(b->y[base + kk]), tail_decay_ * b->tail[kk]);
     }
     return;
   }
   for (int k = 0; k < nk_; ++k) {
     float own = 0;
-    for (int i = 0; i < m_; ++i) own += std::norm(frame[static_cast<std::size_t>(i) * nk_ + k]);
+    for (int i = 0; i < m_; ++i) own += std::norm(sub[static_cast<std::size_t>(i) * nk_ + k]);
     const float norm_x = 1.0f / (static_cast<float>(m_) * own + 1e-30f);
     float sum = 0;
     for (auto& sp : slots_) {
       if (!sp->used) continue;
       const cfloat* d = sp->d.data() + static_cast<std::size_t>(k) * m_;
       cfloat y{};
-      for (int i = 0; i < m_; ++i) y += std::conj(d[i]) * frame[static_cast<std::size_t>(i) * nk_ + k];
+      for (int i = 0; i < m_; ++i) y += std::conj(d[i]) * sub[static_cast<std::size_t>(i) * nk_ + k];
       const float v = std::pow(std::min(1.0f, std::norm(y) * norm_x), beta) + 1e-20f;
       sp->share[static_cast<std::size_t>(k)] = v;
       sum += v;
@@ -254,33 +359,55 @@ void separator::dominance(const cfloat* frame) noexcept {
   }
 }
 
-void separator::learn(slot_state& st, const cfloat* frame, const float* presence, bool alone) noexcept {
+void separator::post(slot_state& st, int j, bool alone) noexcept {
+  const auto mm = static_cast<std::size_t>(m_) * m_;
+  const auto base = static_cast<std::size_t>(j) * nk_;
+  for (int k = 0; k < nk_; ++k) {
+    const auto kk = static_cast<std::size_t>(k);
+    const cfloat* w = st.w.data() + kk * m_;
+    const float lambda = quadratic(noise_r_.data() + kk * mm, w, m_);
+    const float py = std::norm(st.y[base + kk]);
+    float g = 1.0f;
+    if (opt_.post_filter) {
+      if (lambda > 0) {
+        const float xi = 0.5f * st.clean[kk] / lambda + 0.5f * std::max(py / lambda - 1.0f, 0.0f);
+        g = xi / (1.0f + xi);
+      }
+      if (!alone) g *= st.share[kk];
+      g = std::max(opt_.min_gain, g);
+    }
+    st.gain[base + kk] = g;
+    st.clean[kk] = g * g * py;
+  }
+}
+
+void separator::learn(slot_state& st, const cfloat* sub, const float* presence, bool alone) noexcept {
   const auto mm = static_cast<std::size_t>(m_) * m_;
   for (int k = 0; k < nk_; ++k) {
     const float share = alone ? 1.0f : st.share[static_cast<std::size_t>(k)];
     const float u = 1.0f - presence[k] * share;
     if (u > 0)
-      average_outer(st.r.data() + static_cast<std::size_t>(k) * mm, frame + k, static_cast<std::size_t>(nk_), m_,
+      average_outer(st.r.data() + static_cast<std::size_t>(k) * mm, sub + k, static_cast<std::size_t>(nk_), m_,
                     rate_ * u);
   }
 }
 
-void separator::synthesise(slot_state& st, std::int64_t frame_first) noexcept {
-  cfloat* in = ifft_.input();
-  for (int k = 0; k < nk_; ++k) in[k0_ + k] = st.gain[static_cast<std::size_t>(k)] * st.y[static_cast<std::size_t>(k)];
-  ifft_.execute();
-  const float* t = ifft_.output();
-  const float scale = 1.0f / static_cast<float>(n_);
-  for (int i = 0; i < n_; ++i)
+void separator::synthesise(slot_state& st, int j, std::int64_t sub_first) noexcept {
+  cfloat* in = ifft_->input();
+  const auto base = static_cast<std::size_t>(j) * nk_;
+  for (int k = 0; k < nk_; ++k)
+    in[k0_ + k] = st.gain[base + static_cast<std::size_t>(k)] * st.y[base + static_cast<std::size_t>(k)];
+  ifft_->execute();
+  const float* t = ifft_->output();
+  const float scale = 1.0f / static_cast<float>(ns_);
+  for (int i = 0; i < ns_; ++i)
     st.acc[static_cast<std::size_t>(i)] += t[i] * scale * synth_[static_cast<std::size_t>(i)];
-  if (st.count == 0) st.next_sample = frame_first;
-  st.last_first = frame_first;
-  float* hop = st.out.data() + st.count;
-  std::memcpy(hop, st.acc.data(), sizeof(float) * static_cast<std::size_t>(hop_));
-  level(st, hop, hop_);
-  st.count += hop_;
-  std::memmove(st.acc.data(), st.acc.data() + hop_, sizeof(float) * static_cast<std::size_t>(n_ - hop_));
-  std::fill(st.acc.begin() + (n_ - hop_), st.acc.end(), 0.0f);
+  if (st.count == 0) st.next_sample = sub_first;
+  st.last_first = sub_first;
+  std::memcpy(st.out.data() + st.count, st.acc.data(), sizeof(float) * static_cast<std::size_t>(hs_));
+  st.count += hs_;
+  std::memmove(st.acc.data(), st.acc.data() + hs_, sizeof(float) * static_cast<std::size_t>(ns_ - hs_));
+  std::fill(st.acc.begin() + (ns_ - hs_), st.acc.end(), 0.0f);
 }
 
 void separator::level(slot_state& st, float* hop, int n) noexcept {
@@ -310,29 +437,58 @@ void separator::level(slot_state& st, float* hop, int n) noexcept {
 
 void separator::shadow(int slot, const spectra& other, cfloat* out) const noexcept {
   const slot_state& st = *slots_[static_cast<std::size_t>(slot)];
-  for (int k = 0; k < nk_; ++k) {
-    const cfloat* w = st.w.data() + static_cast<std::size_t>(k) * m_;
-    cfloat y{};
-    for (int i = 0; i < m_; ++i) y += std::conj(w[i]) * other.channel(i)[k0_ + k];
-    out[k] = st.gain[static_cast<std::size_t>(k)] * y;
+  analyse(other, shadow_x_.data());
+  const auto sub_size = static_cast<std::size_t>(m_) * static_cast<std::size_t>(nk_);
+  for (int j = 0; j < q_; ++j) {
+    const cfloat* sub = shadow_x_.data() + static_cast<std::size_t>(j) * sub_size;
+    const auto base = static_cast<std::size_t>(j) * nk_;
+    for (int k = 0; k < nk_; ++k) {
+      const cfloat* w = st.w.data() + static_cast<std::size_t>(k) * m_;
+      cfloat y{};
+      for (int i = 0; i < m_; ++i) y += std::conj(w[i]) * sub[static_cast<std::size_t>(i) * nk_ + k];
+      out[base + static_cast<std::size_t>(k)] = st.gain[base + static_cast<std::size_t>(k)] * y;
+    }
   }
 }
 
+void separator::run_frame(slot_state& st, const cfloat* frame, const float* presence,
+                          std::int64_t frame_first) noexcept {
+  // One frame of a track alone (its pre-roll, its first frame): weights, then each sub-frame.
+  weights(st);
+  const auto sub_size = static_cast<std::size_t>(m_) * static_cast<std::size_t>(nk_);
+  for (int j = 0; j < q_; ++j) {
+    const cfloat* sub = frame + static_cast<std::size_t>(j) * sub_size;
+    beam(st, sub, j);
+    post(st, j, true);
+    learn(st, sub, presence, true);
+    synthesise(st, j, frame_first + off_ + static_cast<std::int64_t>(j) * hs_);
+  }
+  level(st, st.out.data() + st.count - hop_, hop_);
+}
+
 void separator::process(const spectra& x, const track_set& tracks, std::int64_t first_sample) noexcept {
-  // The ring of recent frames (band bins only) and the mixture's and the noise's running cross-spectra.
+  // The ring of recent frames (the sub-frames' band bins) and the mixture's and the noise's running cross-spectra.
   const int cap = preroll_ + 1;
   ring_head_ = (ring_head_ + 1) % cap;
   ring_count_ = std::min(ring_count_ + 1, cap);
-  cfloat* f = ring_.data() + static_cast<std::size_t>(ring_head_) * m_ * nk_;
+  const auto sub_size = static_cast<std::size_t>(m_) * static_cast<std::size_t>(nk_);
+  cfloat* f = ring_.data() + static_cast<std::size_t>(ring_head_) * q_ * sub_size;
   float* pr = ring_p_.data() + static_cast<std::size_t>(ring_head_) * nk_;
-  for (int c = 0; c < m_; ++c)
-    std::memcpy(f + static_cast<std::size_t>(c) * nk_, x.channel(c) + k0_, sizeof(cfloat) * nk_);
-  std::memcpy(pr, x.presence.data() + k0_, sizeof(float) * nk_);
-  const auto mm = static_cast<std::size_t>(m_) * m_;
+  analyse(x, f);
   for (int k = 0; k < nk_; ++k) {
-    average_outer(mix_r_.data() + k * mm, f + k, static_cast<std::size_t>(nk_), m_, rate_);
-    if (pr[k] < 1.0f)
-      average_outer(noise_r_.data() + k * mm, f + k, static_cast<std::size_t>(nk_), m_, rate_ * (1.0f - pr[k]));
+    const int lo = presence_lo_[static_cast<std::size_t>(k)], hi = presence_hi_[static_cast<std::size_t>(k)];
+    float sum = 0;
+    for (int b = lo; b <= hi; ++b) sum += x.presence[static_cast<std::size_t>(b)];
+    pr[k] = sum / static_cast<float>(hi - lo + 1);
+  }
+  const auto mm = static_cast<std::size_t>(m_) * m_;
+  for (int j = 0; j < q_; ++j) {
+    const cfloat* sub = f + static_cast<std::size_t>(j) * sub_size;
+    for (int k = 0; k < nk_; ++k) {
+      average_outer(mix_r_.data() + k * mm, sub + k, static_cast<std::size_t>(nk_), m_, rate_);
+      if (pr[k] < 1.0f)
+        average_outer(noise_r_.data() + k * mm, sub + k, static_cast<std::size_t>(nk_), m_, rate_ * (1.0f - pr[k]));
+    }
   }
 
   auto find = [&](std::int64_t id) -> const track* {
@@ -347,13 +503,14 @@ void separator::process(const spectra& x, const track_set& tracks, std::int64_t 
     o = separated_stream{};
     st.count = 0;
     if (!st.used || find(st.id) != nullptr) continue;
-    const int tail = n_ - hop_;
+    const int tail = ns_ - hs_;
     std::memcpy(st.out.data(), st.acc.data(), sizeof(float) * static_cast<std::size_t>(tail));
     level(st, st.out.data(), tail);
     st.used = false;
-    o = {st.id, st.last_first + hop_, st.out.data(), tail, false, true};
+    o = {st.id, st.last_first + hs_, st.out.data(), tail, false, true};
   }
-  // Continuing tracks: every beam first (the post-filter and the interference estimates compare them).
+  // Continuing tracks: the weights once per frame (the steering held over its sub-frames), then per sub-frame every
+  // beam first (the post-filter and the interference estimates compare them).
   int num_used = 0;
   for (auto& sp : slots_)
     if (sp->used) {
@@ -361,36 +518,24 @@ void separator::process(const spectra& x, const track_set& tracks, std::int64_t 
       ++num_used;
     }
   for (auto& sp : slots_)
-    if (sp->used) beam(*sp, f);
-  auto post = [&](slot_state& st, const cfloat* frame, bool alone) {
-    (void)frame;
-    for (int k = 0; k < nk_; ++k) {
-      const cfloat* w = st.w.data() + static_cast<std::size_t>(k) * m_;
-      const float lambda = quadratic(noise_r_.data() + k * mm, w, m_);
-      const float py = std::norm(st.y[static_cast<std::size_t>(k)]);
-      float g = 1.0f;
-      if (opt_.post_filter) {
-        if (lambda > 0) {
-          const float xi =
-              0.5f * st.clean[static_cast<std::size_t>(k)] / lambda + 0.5f * std::max(py / lambda - 1.0f, 0.0f);
-          g = xi / (1.0f + xi);
-        }
-        if (!alone) g *= st.share[static_cast<std::size_t>(k)];
-        g = std::max(opt_.min_gain, g);
-      }
-      st.gain[static_cast<std::size_t>(k)] = g;
-      st.clean[static_cast<std::size_t>(k)] = g * g * py;
-    }
-  };
-  if (num_used >= 2) dominance(f);
-  for (auto& sp : slots_)
-    if (sp->used) post(*sp, f, num_used < 2);
-  for (auto& sp : slots_)
-    if (sp->used) learn(*sp, f, pr, num_used < 2);
+    if (sp->used) weights(*sp);
+  const bool alone = num_used < 2;
+  for (int j = 0; j < q_; ++j) {
+    const cfloat* sub = f + static_cast<std::size_t>(j) * sub_size;
+    for (auto& sp : slots_)
+      if (sp->used) beam(*sp, sub, j);
+    if (!alone) dominance(sub, j);
+    for (auto& sp : slots_)
+      if (sp->used) post(*sp, j, alone);
+    for (auto& sp : slots_)
+      if (sp->used) learn(*sp, sub, pr, alone);
+    for (auto& sp : slots_)
+      if (sp->used) synthesise(*sp, j, first_sample + off_ + static_cast<std::int64_t>(j) * hs_);
+  }
   for (int s = 0; s < max_tracks; ++s) {
     slot_state& st = *slots_[static_cast<std::size_t>(s)];
     if (!st.used) continue;
-    synthesise(st, first_sample);
+    level(st, st.out.data(), st.count);
     out_[static_cast<std::size_t>(s)] = {st.id, st.next_sample, st.out.data(), st.count, false, false};
   }
   // New tracks: a free slot, the pre-roll from the ring, then this frame.
@@ -415,14 +560,8 @@ void separator::process(const spectra& x, const track_set& tracks, std::int64_t 
     st.agc_gain = 1.0f;
     st.agc_hops = 0;
     steer(st, t.position.position);
-    const int back = ring_count_ - 1;
-    for (int age = back; age >= 0; --age) {
-      const cfloat* fr = ring_frame(age);
-      beam(st, fr);
-      post(st, fr, true);
-      learn(st, fr, ring_presence(age), true);
-      synthesise(st, first_sample - static_cast<std::int64_t>(age) * hop_);
-    }
+    for (int age = ring_count_ - 1; age >= 0; --age)
+      run_frame(st, ring_frame(age), ring_presence(age), first_sample - static_cast<std::int64_t>(age) * hop_);
     out_[static_cast<std::size_t>(s)] = {st.id, st.next_sample, st.out.data(), st.count, true, false};
   }
 }

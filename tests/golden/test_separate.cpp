@@ -3,8 +3,9 @@
 // degrees apart at equal level in rooms with RT60 0.3-0.5 s, sensor noise. The signal-to-interference ratio of
 // each track's stream is measured from the simulator's images of the two sources (sim::render keep_images): the
 // stream's weights and post-filter gains of every frame applied to each image alone (separator::shadow), against
-// the best single microphone's ratio of the two images over the same frames and band. Also: the stream starts
-// before the talker's onset and holds its first 100 ms (the pre-roll).
+// the best single microphone's ratio of the two images over the same frames and band (both at the separator's
+// STFT, separator::analyse). Also: the stream starts before the talker's onset and holds its first 100 ms (the
+// pre-roll).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -45,8 +46,9 @@ sir_result measure(const settings& s, const room_case& c, const separate_options
   spectra img[2] = {spectra(m, n / 2 + 1), spectra(m, n / 2 + 1)};
   audio_frame frame(m, n), img_frame(m, n);
   frame_result res;
-  const int k0 = sep.first_bin(), nk = sep.num_band_bins();
-  std::vector<cfloat> y(static_cast<std::size_t>(nk));
+  const int nk = sep.num_band_bins(), q = sep.sub_frames();
+  std::vector<cfloat> y(static_cast<std::size_t>(sep.shadow_size()));
+  std::vector<cfloat> xs(static_cast<std::size_t>(q * m * nk));  // the image at the separator's STFT
   double e_out[2][2] = {}, e_mic[2][16][2] = {};
   std::vector<float> stream[2];
   std::int64_t stream_first[2] = {-1, -1};
@@ -96,8 +98,11 @@ sir_result measure(const settings& s, const room_case& c, const separate_options
       for (int i = 0; i < 2; ++i) {
         sep.shadow(slot, img[i], y.data());
         for (const cfloat& b : y) e_out[src][i] += std::norm(b);
-        for (int ch = 0; ch < m; ++ch)
-          for (int k = 0; k < nk; ++k) e_mic[src][ch][i] += std::norm(img[i].channel(ch)[k0 + k]);
+        sep.analyse(img[i], xs.data());
+        for (int j = 0; j < q; ++j)
+          for (int ch = 0; ch < m; ++ch)
+            for (int k = 0; k < nk; ++k)
+              e_mic[src][ch][i] += std::norm(xs[static_cast<std::size_t>((j * m + ch) * nk + k)]);
       }
     }
   }
@@ -150,13 +155,26 @@ void report_and_check(const char* label, const separate_options& o, double min_g
       ++count;
     }
   }
-  std::printf("%s: mean SIR improvement %.1f dB over %d talkers\n", label, sum / count, count);
+  const separator probe(s, o);
+  std::printf("%s: mean SIR improvement %.1f dB over %d talkers (STFT of %d samples every %d)\n", label, sum / count,
+              count, probe.sub_frame_samples(), probe.sub_hop_samples());
   EXPECT_GE(sum / count, min_mean_gain_db);
 }
 
 // Measured 6.5-17.2 dB per talker, 11.0 dB on average (docs/ACCURACY.md "Separated streams"): the issue's
 // target of 12 dB is reached by 4 of the 12 talkers, not on average; the bounds guard the measured level.
 TEST(Separate, TwoTalkersSirMvdr) { report_and_check("mvdr+postfilter", separate_options{}, 5.5, 10.0); }
+
+// The separator's own, shorter STFT (2048 samples every 800, six per pipeline hop; off by default): measured
+// 6.5-18.4 dB per talker, 11.6 dB on average, with the default post-filter (12.1 dB with a sharper share,
+// dominance_power 4, and a floor of 0.03), but the recogniser understands its streams less often (25 % and 17 %
+// against 58 % on the pipeline's frames; docs/ACCURACY.md "Separated streams"). This guards the option's analysis
+// and synthesis (separator::analyse, shadow): its SIR must stay above the pipeline-frame default's.
+TEST(Separate, TwoTalkersSirShortStft) {
+  separate_options o;
+  o.stft_s = 0.043;
+  report_and_check("mvdr+postfilter, own STFT", o, 5.5, 11.3);
+}
 
 TEST(Separate, TwoTalkersSirDelayAndSum) {
   separate_options o;

@@ -231,10 +231,11 @@ TEST(rt, pipeline_with_noise_reduction_allocates_nothing_after_warm_up) {
 
 // The separated streams (separate/separator.hpp): tracks that start (the pre-roll from the ring), continue, end
 // (the overlap-add tail) and start again, with MVDR and the post-filter, allocate nothing after construction.
-TEST(rt, separator_allocates_nothing) {
+namespace {
+void separator_allocates_nothing(const earshot::separate_options& o) {
   const earshot::settings s = earshot::test::config("roman.conf");
   earshot::pipeline p(s);
-  earshot::separator sep(s);
+  earshot::separator sep(s, o);
   const earshot::audio_frame f = earshot::test::point_source_frame(s, {1.0, 0.5, 0.2}, 3);
   earshot::frame_result r;
   earshot::track_set tracks;
@@ -268,7 +269,17 @@ TEST(rt, separator_allocates_nothing) {
   const long allocated = g.count();
   EXPECT_EQ(allocated, 0);
   EXPECT_TRUE(finite);
-  // Two starts, each with the pre-roll (10 frames) and its own frame; one end with the tail of a frame.
+  // Two starts, each with the pre-roll (10 frames) and its own frame; one end with the overlap-add tail.
   EXPECT_EQ(started, 2L * (sep.preroll_frames() + 1) * s.hop_samples);
-  EXPECT_EQ(ended, static_cast<long>(s.frame_samples - s.hop_samples));
+  EXPECT_EQ(ended, static_cast<long>(sep.tail_samples()));
+}
+}  // namespace
+
+TEST(rt, separator_allocates_nothing) { separator_allocates_nothing({}); }
+
+// The same with the separator's own, shorter STFT (separate_options::stft_s).
+TEST(rt, separator_with_its_own_stft_allocates_nothing) {
+  earshot::separate_options o;
+  o.stft_s = 0.043;
+  separator_allocates_nothing(o);
 }

@@ -29,6 +29,17 @@
 // Synthesis: inverse FFT of G y, times the synthesis window g(n) = h(n) / sum_j h(n + j H)^2 (h the analysis
 // Hann window, H the hop; the least-squares inverse of the STFT: unmodified spectra come back exactly, for any
 // hop up to the frame length), overlap-added. Steering moves are cross-faded by the overlap of the frames.
+// Its own STFT (stft_s > 0; off by default): the pipeline frame's samples come back from its spectra (inverse FFT,
+// divided by the pipeline's Hann window over the middle of the frame, where the window is well above 0), and q
+// shorter Hann frames of ns samples every hs (q hs = the pipeline's hop, hs <= stft_hop_fraction ns, all inside
+// that middle part) are analysed, beamformed, post-filtered and synthesised as above, sub-frame by sub-frame; the
+// weights are computed once per pipeline frame (the steering held over its hop), the cross-spectra, shares, tails
+// and the decision-directed SNR run per sub-frame, the presence is the mean over the pipeline bins of each bin. A
+// frame's output then starts off samples into it (off = (n - (hop - hs + ns)) / 2). Measured (docs/ACCURACY.md
+// "Separated streams"): 2048 samples every 800 at 48 kHz raise the mean SIR improvement from 11.0 to 11.6 dB (12.1
+// dB with a sharper share and a lower floor) but the recogniser understands the streams less often (25 %, 17 %,
+// against 58 %; the same post-filter, so its masks at the finer time resolution are what changes the words). So
+// the default is the pipeline's STFT.
 // Pre-roll: the last preroll_s of spectra are kept (a ring), and a track's stream starts that far before the frame
 // in which the track was confirmed, so the words said during the confirmation delay are kept.
 // Level: a slow automatic gain (time constant agc_s, on the hops whose level is within 30 dB of the running
@@ -57,6 +68,11 @@ struct separate_options {
   double min_freq_hz = 80.0;
   double max_freq_hz = 8000.0;  ///< bins above are zero (a 16 kHz output needs no more)
   double preroll_s = 0.5;
+  /// The separator's own STFT frame, in seconds (rounded to a power of two of samples; 0, the default: the
+  /// pipeline's frames). Measured (docs/ACCURACY.md "Separated streams"): a shorter frame raises the SIR a little
+  /// but the recogniser understands its streams less often, so it is off.
+  double stft_s = 0.0;
+  double stft_hop_fraction = 0.5;  ///< its hop: at most this part of its frame, and a divisor of the pipeline's hop
   double interference_s = 0.4;
   float loading = 0.02f;
   float min_gain = 0.1f;
@@ -94,11 +110,21 @@ class separator {
   int num_slots() const noexcept { return max_tracks; }
   const separated_stream& stream(int slot) const noexcept { return out_[static_cast<std::size_t>(slot)]; }
   /// For measurements: applies slot's weights and post-filter gains of the frame last processed to other spectra
-  /// of the same frame (one source's image alone, say), writing band bins first_bin() .. first_bin() +
-  /// num_band_bins() - 1 of the output spectrum to out.
+  /// of the same frame (one source's image alone, say, at the pipeline's STFT), writing the band bins first_bin()
+  /// .. first_bin() + num_band_bins() - 1 of each of the frame's sub_frames() output spectra to out (sub-frame j
+  /// at out + j num_band_bins(); shadow_size() values).
   void shadow(int slot, const spectra& other, cfloat* out) const noexcept;
-  int first_bin() const noexcept { return k0_; }
+  /// The separator's STFT of a frame's spectra (the pipeline's STFT): sub_frames() x num_channels x
+  /// num_band_bins() bins (sub-frame j, channel c at out + (j num_channels + c) num_band_bins()).
+  void analyse(const spectra& x, cfloat* out) const noexcept;
+  int first_bin() const noexcept { return k0_; }  ///< of the separator's STFT (sub_frame_samples() points)
   int num_band_bins() const noexcept { return nk_; }
+  int sub_frames() const noexcept { return q_; }
+  int sub_frame_samples() const noexcept { return ns_; }
+  int sub_hop_samples() const noexcept { return hs_; }
+  int shadow_size() const noexcept { return q_ * nk_; }
+  /// Samples of an ended track's last output (the overlap-add tail).
+  int tail_samples() const noexcept { return ns_ - hs_; }
   int hop_samples() const noexcept { return hop_; }
   int preroll_frames() const noexcept { return preroll_; }
   double sample_rate_hz() const noexcept { return fs_; }
@@ -106,22 +132,33 @@ class separator {
  private:
   struct slot_state;
   void steer(slot_state& st, vec3 p) noexcept;
-  void beam(slot_state& st, const cfloat* frame) noexcept;  // y, w for every bin
-  void dominance(const cfloat* frame) noexcept;             // every used slot's share of each bin
-  void learn(slot_state& st, const cfloat* frame, const float* presence, bool alone) noexcept;
-  void synthesise(slot_state& st, std::int64_t frame_first) noexcept;
+  void weights(slot_state& st) noexcept;                         // w for every bin
+  void beam(slot_state& st, const cfloat* sub, int j) noexcept;  // y of sub-frame j
+  void dominance(const cfloat* sub, int j) noexcept;             // every used slot's share of each bin
+  void post(slot_state& st, int j, bool alone) noexcept;         // the post-filter's gains of sub-frame j
+  void learn(slot_state& st, const cfloat* sub, const float* presence, bool alone) noexcept;
+  void synthesise(slot_state& st, int j, std::int64_t sub_first) noexcept;
+  void run_frame(slot_state& st, const cfloat* frame, const float* presence, std::int64_t frame_first) noexcept;
   void level(slot_state& st, float* hop, int n) noexcept;
   const cfloat* ring_frame(int age) const noexcept;  // age 0: this frame
   const float* ring_presence(int age) const noexcept;
 
   separate_options opt_;
-  int m_, n_, hop_, k0_, k1_, nk_, preroll_;
+  int m_, n_, hop_;
+  int ns_, hs_, q_, off_;  // the separator's STFT: frame, hop, sub-frames per pipeline hop, first one's offset
+  bool direct_;            // ... is the pipeline's
+  int k0_, k1_, nk_, preroll_;
   double fs_, c_;
   std::vector<vec3> mics_;
-  std::vector<double> omega_;  // rad/s per bin (k0..k1)
-  std::vector<float> synth_;   // synthesis window, n_
-  std::vector<cfloat> ring_;   // (preroll+1) x m x nk
-  std::vector<float> ring_p_;  // (preroll+1) x nk
+  std::vector<double> omega_;                   // rad/s per bin (k0..k1)
+  std::vector<float> synth_;                    // synthesis window, ns_
+  std::vector<float> unwindow_;                 // q x ns: sub-frame window over the pipeline's window (and 1/n)
+  std::vector<int> presence_lo_, presence_hi_;  // nk: the pipeline bins of each bin (for the presence)
+  std::unique_ptr<inverse_real_fft> recon_;     // the pipeline frame's samples from its spectra (m)
+  std::unique_ptr<real_fft> sub_fft_;           // the sub-frames' spectra (q x m)
+  std::vector<cfloat> ring_;                    // (preroll+1) x q x m x nk
+  std::vector<float> ring_p_;                   // (preroll+1) x nk
+  mutable std::vector<cfloat> shadow_x_;        // q x m x nk: scratch of shadow()
   int ring_head_ = 0, ring_count_ = 0;
   std::vector<cfloat> mix_r_;    // nk x m x m: the mixture's running cross-spectra
   std::vector<cfloat> noise_r_;  // nk x m x m: the stationary noise's (presence 0)
@@ -131,7 +168,7 @@ class separator {
   std::vector<separated_stream> out_;
   std::vector<cfloat> chol_, solve_, model_;  // scratch: m x m, m, m x m
   std::vector<float> diffuse_;                // nk x m x m: coherence of a diffuse field, sinc(w r_ij / c)
-  inverse_real_fft ifft_;
+  std::unique_ptr<inverse_real_fft> ifft_;
 };
 
 }  // namespace earshot
