@@ -165,11 +165,11 @@ void report_and_check(const char* label, const separate_options& o, double min_g
 // target of 12 dB is reached by 4 of the 12 talkers, not on average; the bounds guard the measured level.
 TEST(Separate, TwoTalkersSirMvdr) { report_and_check("mvdr+postfilter", separate_options{}, 5.5, 10.0); }
 
-// The separator's own, shorter STFT (2048 samples every 800, six per pipeline hop; off by default): measured
+// The separator's own, shorter STFT (2048 samples every 800, three per pipeline hop; off by default): measured
 // 6.5-18.4 dB per talker, 11.6 dB on average, with the default post-filter (12.1 dB with a sharper share,
-// dominance_power 4, and a floor of 0.03), but the recogniser understands its streams less often (25 % and 17 %
-// against 58 % on the pipeline's frames; docs/ACCURACY.md "Separated streams"). This guards the option's analysis
-// and synthesis (separator::analyse, shadow): its SIR must stay above the pipeline-frame default's.
+// dominance_power 4, and a floor of 0.03), but the recogniser understands its streams less often (25 %, and 17 %
+// with the sharper share, against 58 % on the pipeline's frames; docs/ACCURACY.md "Separated streams"). This guards the
+// option's analysis and synthesis (separator::analyse, shadow): its SIR must stay above the pipeline-frame default's.
 TEST(Separate, TwoTalkersSirShortStft) {
   separate_options o;
   o.stft_s = 0.043;
