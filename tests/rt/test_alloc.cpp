@@ -198,13 +198,16 @@ TEST(rt, track_ports_allocate_nothing_and_count_underruns) {
 #endif
 
 namespace {
-// Warms a pipeline up on a point source, then counts the allocations of 25 more frames (25 > average.n: the
-// averaging window wraps). Returns the last frame's result.
+// Warms a pipeline up on the room's quiet, then counts the allocations of 25 frames of a point source that starts
+// after it (25 > average.n: the averaging window wraps). Returns the last frame's result. The source starts after
+// the warm-up: the noise reducer takes a sound that is there unchanged from the very first frame for noise.
 earshot::frame_result frames_after_warm_up(const earshot::settings& s, long& allocated) {
   earshot::pipeline p(s);
   const earshot::audio_frame f = earshot::test::point_source_frame(s, {1.0, 0.5, 0.2}, 3);
+  earshot::audio_frame quiet = f;
+  for (float& v : quiet.samples) v *= 1e-3f;
   earshot::frame_result r;
-  for (int i = 0; i < 3; ++i) p.process(f, r);
+  for (int i = 0; i < 3; ++i) p.process(quiet, r);
   allocation_guard g;
   for (int i = 0; i < 25; ++i) p.process(f, r);
   allocated = g.count();
