@@ -49,8 +49,9 @@ list(FILTER EARSHOT_LIB_SOURCES EXCLUDE REGEX "src/capture/jack_.*\\.cpp$")
 list(FILTER EARSHOT_LIB_SOURCES EXCLUDE REGEX "src/(ros/.*|run/ros_sink)\\.cpp$")
 list(FILTER EARSHOT_LIB_SOURCES EXCLUDE REGEX "src/run/mqtt_.*\\.cpp$")
 add_library(earshot_core STATIC ${EARSHOT_LIB_SOURCES})
-# The beamformer's per-pair loop vectorises only without errno for sqrt (src/beam/srp.cpp pair_bins).
-set_source_files_properties(src/beam/srp.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
+# The beamformer's per-pair loop (src/beam/srp.cpp pair_bins) and the noise reducer's phase normalisation
+# (src/filter/noise_reducer.cpp) vectorise only without errno for sqrt.
+set_source_files_properties(src/beam/srp.cpp src/filter/noise_reducer.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
 target_include_directories(earshot_core PUBLIC include)
 target_compile_options(earshot_core PRIVATE ${EARSHOT_WARNINGS})
 target_link_libraries(earshot_core PUBLIC PkgConfig::FFTW3F PkgConfig::SNDFILE PkgConfig::SAMPLERATE

@@ -91,8 +91,9 @@ void noise_reducer::update_signatures(const spectra& in) noexcept {
     const std::size_t row = static_cast<std::size_t>(c) * bins;
     for (std::size_t i = 0; i < bins; ++i) {
       const cfloat z = x[first_ + static_cast<int>(i)] * std::conj(ref[first_ + static_cast<int>(i)]);
-      const float mag = std::abs(z);
-      const cfloat u = mag > 1e-30f ? z / mag : cfloat(0.0f, 0.0f);
+      const float n2 = z.real() * z.real() + z.imag() * z.imag();
+      const float inv = n2 > 0.0f ? 1.0f / std::sqrt(n2) : 0.0f;
+      const cfloat u(z.real() * inv, z.imag() * inv);
       cfloat& f = fast_[row + i];
       cfloat& s = slow_[row + i];
       if (first) {
