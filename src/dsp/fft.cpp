@@ -35,12 +35,12 @@ void fft_buffer<T>::deleter::operator()(T* p) const noexcept {
 template class fft_buffer<float>;
 template class fft_buffer<cfloat>;
 
-real_fft::real_fft(std::size_t n, std::size_t count) : n_(n), count_(count), in_(n * count), out_((n / 2 + 1) * count) {
+real_fft::real_fft(std::size_t n, std::size_t count) : n_(n), in_(n * count), out_((n / 2 + 1) * count) {
   std::lock_guard lock(planner_mutex());
   const int size = static_cast<int>(n);
-  plan_ = fftwf_plan_many_dft_r2c(1, &size, static_cast<int>(count), in_.data(), nullptr, 1, size,
-                                  reinterpret_cast<fftwf_complex*>(out_.data()), nullptr, 1, size / 2 + 1,
-                                  FFTW_ESTIMATE);
+  plan_ =
+      fftwf_plan_many_dft_r2c(1, &size, static_cast<int>(count), in_.data(), nullptr, 1, size,
+                              reinterpret_cast<fftwf_complex*>(out_.data()), nullptr, 1, size / 2 + 1, FFTW_ESTIMATE);
   if (!plan_) throw std::bad_alloc();
 }
 
@@ -52,7 +52,7 @@ real_fft::~real_fft() {
 void real_fft::execute() noexcept { fftwf_execute(static_cast<fftwf_plan>(plan_)); }
 
 inverse_real_fft::inverse_real_fft(std::size_t n, std::size_t count, bool preserve_input)
-    : n_(n), count_(count), in_((n / 2 + 1) * count), out_(n * count) {
+    : n_(n), in_((n / 2 + 1) * count), out_(n * count) {
   std::lock_guard lock(planner_mutex());
   const int size = static_cast<int>(n);
   plan_ = fftwf_plan_many_dft_c2r(1, &size, static_cast<int>(count), reinterpret_cast<fftwf_complex*>(in_.data()),
@@ -71,8 +71,8 @@ void inverse_real_fft::execute() noexcept { fftwf_execute(static_cast<fftwf_plan
 std::unique_ptr<float[]> hann_window(std::size_t n) {
   auto w = std::make_unique<float[]>(n);
   for (std::size_t i = 0; i < n; ++i)
-    w[i] = static_cast<float>(0.5 - 0.5 * std::cos(2.0 * std::numbers::pi * static_cast<double>(i) /
-                                                   static_cast<double>(n)));
+    w[i] = static_cast<float>(0.5 -
+                              0.5 * std::cos(2.0 * std::numbers::pi * static_cast<double>(i) / static_cast<double>(n)));
   return w;
 }
 

@@ -52,7 +52,7 @@ class real_fft {
   void execute() noexcept;
 
  private:
-  std::size_t n_, count_;
+  std::size_t n_;
   fft_buffer<float> in_;
   fft_buffer<cfloat> out_;
   void* plan_ = nullptr;
@@ -76,7 +76,7 @@ class inverse_real_fft {
   void execute() noexcept;
 
  private:
-  std::size_t n_, count_;
+  std::size_t n_;
   fft_buffer<cfloat> in_;
   fft_buffer<float> out_;
   void* plan_ = nullptr;
