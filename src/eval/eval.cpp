@@ -359,30 +359,18 @@ report score(const truth_data& td, const io::run_output& run, const options& opt
     if (!f.active) continue;
     ++detected;
     const settle_state st = settled_out(td.all_changes, f.t_s, w);
-    if (f.peak) {
-      if (st.peak) {
-        ++peak.settle_skipped;
-      } else {
-        const match b = best_match(active, f.peak->p, f.t_s, m);
-        peak.add(*f.peak, b.truth, b.err, opt.radii_m);
+    auto score_point = [&](const std::optional<io::point>& at, bool settling, sample_set& into) {
+      if (!at) return;
+      if (settling) {
+        ++into.settle_skipped;
+        return;
       }
-    }
-    if (f.refined) {
-      if (st.peak) {
-        ++refined.settle_skipped;
-      } else {
-        const match b = best_match(active, f.refined->p, f.t_s, m);
-        refined.add(*f.refined, b.truth, b.err, opt.radii_m);
-      }
-    }
-    if (f.estimate) {
-      if (st.estimate) {
-        ++estimate.settle_skipped;
-      } else {
-        const match b = best_match(active, f.estimate->p, f.t_s, m);
-        estimate.add(*f.estimate, b.truth, b.err, opt.radii_m);
-      }
-    }
+      const match b = best_match(active, at->p, f.t_s, m);
+      into.add(*at, b.truth, b.err, opt.radii_m);
+    };
+    score_point(f.peak, st.peak, peak);
+    score_point(f.refined, st.peak, refined);
+    score_point(f.estimate, st.estimate, estimate);
   }
   if (r.truth_active_frames > 0)
     r.detection_rate = static_cast<double>(detected) / static_cast<double>(r.truth_active_frames);

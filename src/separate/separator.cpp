@@ -79,9 +79,12 @@ float quadratic(const cfloat* a, const cfloat* w, int m) noexcept {
   return std::max(s.real(), 0.0f);
 }
 
-}  // namespace
-
-namespace {
+/// w^H x for the m channels of one bin of a sub-frame laid out channel by channel (x[i * stride]).
+cfloat beam_at(const cfloat* w, const cfloat* x, std::size_t stride, int m) noexcept {
+  cfloat y{};
+  for (int i = 0; i < m; ++i) y += std::conj(w[i]) * x[static_cast<std::size_t>(i) * stride];
+  return y;
+}
 
 /// The power of two nearest to x (at least 1).
 int nearest_power_of_two(double x) noexcept {
@@ -312,9 +315,7 @@ void separator::beam(slot_state& st, const cfloat* sub, int j) noexcept {
   cfloat* y = st.y.data() + static_cast<std::size_t>(j) * nk_;
   for (int k = 0; k < nk_; ++k) {
     const cfloat* w = st.w.data() + static_cast<std::size_t>(k) * m_;
-    cfloat v{};
-    for (int i = 0; i < m_; ++i) v += std::conj(w[i]) * sub[static_cast<std::size_t>(i) * nk_ + k];
-    y[k] = v;
+    y[k] = beam_at(w, sub + k, static_cast<std::size_t>(nk_), m_);
   }
 }
 
@@ -348,8 +349,7 @@ void separator::dominance(const cfloat* sub, int j) noexcept {
     for (auto& sp : slots_) {
       if (!sp->used) continue;
       const cfloat* d = sp->d.data() + static_cast<std::size_t>(k) * m_;
-      cfloat y{};
-      for (int i = 0; i < m_; ++i) y += std::conj(d[i]) * sub[static_cast<std::size_t>(i) * nk_ + k];
+      const cfloat y = beam_at(d, sub + k, static_cast<std::size_t>(nk_), m_);
       const float v = std::pow(std::min(1.0f, std::norm(y) * norm_x), beta) + 1e-20f;
       sp->share[static_cast<std::size_t>(k)] = v;
       sum += v;
@@ -444,9 +444,8 @@ void separator::shadow(int slot, const spectra& other, cfloat* out) const noexce
     const auto base = static_cast<std::size_t>(j) * nk_;
     for (int k = 0; k < nk_; ++k) {
       const cfloat* w = st.w.data() + static_cast<std::size_t>(k) * m_;
-      cfloat y{};
-      for (int i = 0; i < m_; ++i) y += std::conj(w[i]) * sub[static_cast<std::size_t>(i) * nk_ + k];
-      out[base + static_cast<std::size_t>(k)] = st.gain[base + static_cast<std::size_t>(k)] * y;
+      out[base + static_cast<std::size_t>(k)] =
+          st.gain[base + static_cast<std::size_t>(k)] * beam_at(w, sub + k, static_cast<std::size_t>(nk_), m_);
     }
   }
 }

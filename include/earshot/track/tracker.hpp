@@ -81,7 +81,7 @@ inline constexpr int max_tracks = 16;
 
 struct track {
   std::int64_t id = 0;          ///< 1, 2, ...; reused only by re-identification (above)
-  located_point position;       ///< array frame; direction: weighted mean of the particles, distance 1 / mean(1/r)
+  located_point position;       ///< array frame; direction and distance as "Reported position" above
   double distance_sigma_m = 0;  ///< one standard deviation of the distance (m; see "Reported position" above)
   vec3 velocity_m_s;            ///< weighted mean of the particles' velocities
   float activity = 0.0f;        ///< P(A_j | O^t): the source is sounding now
