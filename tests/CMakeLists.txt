@@ -28,7 +28,24 @@ foreach(layer unit property golden integration rt)
       EARSHOT_REALDATA_DIR="${EARSHOT_REALDATA}"
       EARSHOT_BINARY="$<TARGET_FILE:earshot>")
     add_dependencies(test_${layer} earshot)
-    gtest_discover_tests(test_${layer} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${layer})
+    if(layer STREQUAL "integration")
+      # Tests that compare the pipeline thread's CPU time with and without clients run alone (RUN_SERIAL): on
+      # two cores, another test beside them (a headless Chromium, a render) inflates the thread's CPU time by
+      # up to 50% in one run of a pair and not the other (CI, 2026-12-18: a pair ratio of 1.48 next to 1.06).
+      set(serial_tests viewer_server.stalled_and_many_clients_do_not_slow_the_pipeline
+                       mqtt.stalled_broker_never_slows_the_pipeline)
+      list(JOIN serial_tests ":" serial_filter)
+      gtest_discover_tests(test_${layer} DISCOVERY_TIMEOUT 60 TEST_FILTER "-${serial_filter}"
+                           PROPERTIES LABELS ${layer})
+      foreach(t ${serial_tests})
+        add_test(NAME ${t} COMMAND test_${layer} --gtest_filter=${t})
+        # Passes only when that one test ran and passed (a renamed test would otherwise match nothing and pass).
+        set_tests_properties(${t} PROPERTIES LABELS ${layer} RUN_SERIAL TRUE
+                             PASS_REGULAR_EXPRESSION "\\[  PASSED  \\] 1 test\\.")
+      endforeach()
+    else()
+      gtest_discover_tests(test_${layer} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${layer})
+    endif()
   endif()
 endforeach()
 
