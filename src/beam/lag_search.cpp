@@ -80,7 +80,13 @@ lag_search::lag_search(const sphere_grid& grid, const tdoa_table& tdoa, const la
 }
 
 void lag_search::map(const float* rows, float scale, float* out) const noexcept {
-  for (std::uint32_t m = 0; m < point_.size(); ++m) out[point_[m]] = member_energy(rows, m) * scale;
+  const auto n = static_cast<std::uint32_t>(point_.size());
+  std::uint32_t m = 0;
+  for (float e[4]; m + 4 <= n; m += 4) {
+    member_energies4(rows, m, e);
+    for (std::uint32_t j = 0; j < 4; ++j) out[point_[m + j]] = e[j] * scale;
+  }
+  for (; m < n; ++m) out[point_[m]] = member_energy(rows, m) * scale;
 }
 
 int lag_search::best(const float* rows, int k, hit* out) noexcept {
@@ -128,8 +134,17 @@ int lag_search::best(const float* rows, int k, hit* out) noexcept {
       exact_ = true;
       break;
     }
-    for (std::uint32_t m = cell_begin_[c]; m < cell_begin_[c + 1]; ++m) {
-      const hit h{point_[m], member_energy(rows, m)};
+    const std::uint32_t end = cell_begin_[c + 1];
+    float e[4];
+    for (std::uint32_t m = cell_begin_[c]; m < end; ++m) {
+      const std::uint32_t slot = (m - cell_begin_[c]) % 4;
+      if (slot == 0) {
+        if (m + 4 <= end)
+          member_energies4(rows, m, e);
+        else
+          for (std::uint32_t r = m; r < end; ++r) e[r - m] = member_energy(rows, r);
+      }
+      const hit h{point_[m], e[slot]};
       if (count == k && !better(h, out[k - 1])) continue;
       int j = count < k ? count++ : k - 1;
       while (j > 0 && better(h, out[j - 1])) {

@@ -73,6 +73,21 @@ class lag_search {
   std::vector<std::uint32_t> order_;              // cells, by decreasing bound
   bool exact_ = true;
   int evaluated_ = 0;
+  // Four consecutive members' energies, each summed over the pairs in the same order as member_energy (the
+  // same values); the four independent sums hide the float adds' latency that one sum waits on.
+  void member_energies4(const float* rows, std::uint32_t m, float* out) const noexcept {
+    const auto P = static_cast<std::size_t>(num_pairs_);
+    const std::uint16_t* idx = index_.data() + static_cast<std::size_t>(m) * P;
+    const float* fr = frac_.data() + static_cast<std::size_t>(m) * P;
+    float acc[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+    const float* u = rows;
+    for (std::size_t q = 0; q < P; ++q, u += row_)
+      for (std::size_t j = 0; j < 4; ++j) {
+        const float a = u[idx[j * P + q]], b = u[idx[j * P + q] + 1];
+        acc[j] += a + fr[j * P + q] * (b - a);
+      }
+    for (std::size_t j = 0; j < 4; ++j) out[j] = acc[j];
+  }
   float member_energy(const float* rows, std::uint32_t m) const noexcept {
     const std::uint16_t* idx = index_.data() + static_cast<std::size_t>(m) * num_pairs_;
     const float* fr = frac_.data() + static_cast<std::size_t>(m) * num_pairs_;
