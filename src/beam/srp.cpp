@@ -37,6 +37,10 @@ constexpr double window_bin_correlation = 1.5;
 
 constexpr float tiny = 1e-20f;
 
+// clamp(floor(x), 0, hi) for hi >= 0 without the floor: truncation differs from it only for negative non-integers,
+// which the clamp sends to 0 either way.
+inline int clamped_index(double x, int hi) noexcept { return std::clamp(static_cast<int>(x), 0, hi); }
+
 // One pair's band-bin inputs (complex values as interleaved floats), for pair_bins.
 struct pair_inputs {
   const float *xi, *xj, *gi, *gj, *mi, *mj, *ri, *rj, *wt;  // spectra, band gains, |X|, |X|^(1 - beta), SNR weights
@@ -52,7 +56,9 @@ struct pair_inputs {
 // trap), every denominator nonzero, min(1, a / n) as a / max(n, a) (equal for a >= 0, n > 0); and this file is
 // compiled with -fno-math-errno (CMakeLists.txt), without which sqrt stays scalar. Same values as the
 // bin-by-bin loop it replaced.
-void pair_bins(const pair_inputs& in, int count, float* __restrict noise, float* __restrict y,
+// Cloned for AVX2 (eight bins at a time where the CPU has it, chosen once at load time): the same IEEE operations
+// per bin (the avx2 target has no FMA, so nothing is contracted), so the same values as the SSE2 baseline's.
+__attribute__((target_clones("avx2", "default"))) void pair_bins(const pair_inputs& in, int count, float* __restrict noise, float* __restrict y,
                float* __restrict residual, float* __restrict amp_out, float* __restrict power_out) noexcept {
   const float* __restrict xi = in.xi;
   const float* __restrict xj = in.xj;
@@ -413,13 +419,13 @@ bool srp_frequency::suppress(vec3 point, float width_samples) noexcept {
     if (weighted_) {
       // The source's whole correlation (its main lobe and the sidelobes a narrow weighted band gives it) is
       // removed, scaled to the pair's value at its delay; the zeroing below then clears what the model missed.
-      const int i0 = std::clamp(static_cast<int>(std::floor(centre)), 0, row_ - 2);
+      const int i0 = clamped_index(centre, row_ - 2);
       const float f = static_cast<float>(std::clamp(centre - i0, 0.0, 1.0));
       const float alpha = std::max(0.0f, u[i0] + f * (u[i0 + 1] - u[i0]));
       const float* psf = psf_.data();
       for (int t = 0; t < row_; ++t) {
         const double x = t - centre + psf_reach_;
-        const int j = std::clamp(static_cast<int>(std::floor(x)), 0, 2 * psf_reach_ - 1);
+        const int j = clamped_index(x, 2 * psf_reach_ - 1);
         const auto g = static_cast<float>(x - j);
         u[t] -= alpha * (psf[j] + g * (psf[j + 1] - psf[j]));
       }
@@ -437,7 +443,7 @@ float srp_frequency::energy_at(vec3 point) const noexcept {
   float acc = 0.0f;
   for (int q = 0; q < num_pairs_; ++q) {
     const double pos = lag_position(d, q);
-    const int i0 = std::clamp(static_cast<int>(std::floor(pos)), 0, row_ - 2);
+    const int i0 = clamped_index(pos, row_ - 2);
     const float f = static_cast<float>(std::clamp(pos - i0, 0.0, 1.0));
     const float* u = current_ + static_cast<std::size_t>(q) * row_;
     acc += u[i0] + f * (u[i0 + 1] - u[i0]);
@@ -447,7 +453,7 @@ float srp_frequency::energy_at(vec3 point) const noexcept {
 
 float srp_frequency::correlation_at(std::size_t q, float tau) const noexcept {
   const double pos = (tau + max_lag_) * up_;
-  const int i0 = std::clamp(static_cast<int>(std::floor(pos)), 0, row_ - 2);
+  const int i0 = clamped_index(pos, row_ - 2);
   const float f = static_cast<float>(pos - i0);
   const float* u = current_ + q * static_cast<std::size_t>(row_);
   const double scale = scale_;
