@@ -8,6 +8,38 @@
 
 namespace earshot {
 
+namespace {
+
+// The loops of lag_search::best that vectorise, cloned for AVX2 (chosen once at load time; its gathers serve the
+// bounds): maxima and sums in the same order per element as the SSE2 baseline's, so the same values.
+__attribute__((target_clones("avx2", "default"))) float range_maxima(const float* rows, std::size_t n, int levels,
+                                                                     float* table) noexcept {
+  float magnitude = 0.0f;
+  std::copy(rows, rows + n, table);
+  for (std::size_t t = 0; t < n; ++t) magnitude = std::max(magnitude, std::abs(rows[t]));
+  for (int j = 1; j < levels; ++j) {
+    const float* prev = table + static_cast<std::size_t>(j - 1) * n;
+    float* cur = table + static_cast<std::size_t>(j) * n;
+    const std::size_t half = std::size_t{1} << (j - 1);
+    for (std::size_t t = 0; t + half < n; ++t) cur[t] = std::max(prev[t], prev[t + half]);
+  }
+  return magnitude;
+}
+
+// bound[c] = sum over pairs q, in order, of max(T[a[q][c]], T[b[q][c]]).
+__attribute__((target_clones("avx2", "default"))) void cell_bounds(const float* __restrict table,
+                                                                   const std::uint32_t* __restrict a,
+                                                                   const std::uint32_t* __restrict b,
+                                                                   std::size_t pairs, std::size_t cells,
+                                                                   float* __restrict bound) noexcept {
+  for (std::size_t c = 0; c < cells; ++c) bound[c] = 0.0f;
+  for (std::size_t q = 0; q < pairs; ++q)
+    for (std::size_t c = 0; c < cells; ++c)
+      bound[c] += std::max(table[a[q * cells + c]], table[b[q * cells + c]]);
+}
+
+}  // namespace
+
 lag_layout::lag_layout(const tdoa_table& tdoa, int up_factor)
     : max_lag(static_cast<int>(std::ceil(tdoa.max_abs())) + 1), up(up_factor), row(2 * max_lag * up_factor + 2) {
   if (row > 65535) throw std::invalid_argument("array too large for the lag table (more than 65535 upsampled lags)");
@@ -67,12 +99,12 @@ lag_search::lag_search(const sphere_grid& grid, const tdoa_table& tdoa, const la
   range_b_.resize(cells * P);
   for (std::size_t c = 0; c < cells; ++c)
     for (std::size_t q = 0; q < P; ++q) {
-      const std::size_t i = c * P + q;
+      const std::size_t i = c * P + q, r = q * cells + c;
       if (hi[i] < lo[i]) lo[i] = hi[i] = 0;  // an empty cell: never evaluated, any bound will do
       const int level = static_cast<int>(std::bit_width(static_cast<unsigned>(hi[i] - lo[i] + 1))) - 1;
       const std::size_t base = (static_cast<std::size_t>(level) * P + q) * static_cast<std::size_t>(row_);
-      range_a_[i] = static_cast<std::uint32_t>(base + static_cast<std::size_t>(lo[i]));
-      range_b_[i] = static_cast<std::uint32_t>(base + static_cast<std::size_t>(hi[i] - (1 << level) + 1));
+      range_a_[r] = static_cast<std::uint32_t>(base + static_cast<std::size_t>(lo[i]));
+      range_b_[r] = static_cast<std::uint32_t>(base + static_cast<std::size_t>(hi[i] - (1 << level) + 1));
     }
   table_.assign(static_cast<std::size_t>(levels_) * P * static_cast<std::size_t>(row_), 0.0f);
   bound_.assign(cells, 0.0f);
@@ -96,21 +128,8 @@ int lag_search::best(const float* rows, int k, hit* out) noexcept {
   k = std::clamp(k, 0, static_cast<int>(point_.size()));
   if (k == 0) return 0;
   // Sparse table of range maxima: level j holds the maximum of 2^j lags from each position.
-  float magnitude = 0.0f;
-  std::copy(rows, rows + P * R, table_.begin());
-  for (std::size_t t = 0; t < P * R; ++t) magnitude = std::max(magnitude, std::abs(rows[t]));
-  for (int j = 1; j < levels_; ++j) {
-    const float* prev = table_.data() + static_cast<std::size_t>(j - 1) * P * R;
-    float* cur = table_.data() + static_cast<std::size_t>(j) * P * R;
-    const std::size_t half = std::size_t{1} << (j - 1);
-    for (std::size_t t = 0; t + half < P * R; ++t) cur[t] = std::max(prev[t], prev[t + half]);
-  }
-  const float* T = table_.data();
-  for (std::size_t c = 0; c < cells; ++c) {
-    float b = 0.0f;
-    for (std::size_t q = 0; q < P; ++q) b += std::max(T[range_a_[c * P + q]], T[range_b_[c * P + q]]);
-    bound_[c] = b;
-  }
+  const float magnitude = range_maxima(rows, P * R, levels_, table_.data());
+  cell_bounds(table_.data(), range_a_.data(), range_b_.data(), P, cells, bound_.data());
   // Round-off: a point's interpolated sum may exceed its cell's bound by a few units in the last place.
   const float slack = 1e-5f * magnitude * static_cast<float>(P);
   // Enough cells to hold k points twice over, and at least max_cells_.

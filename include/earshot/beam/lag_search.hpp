@@ -67,7 +67,7 @@ class lag_search {
   std::vector<std::uint32_t> cell_begin_;         // cells + 1
   std::vector<std::uint16_t> index_;              // members x pairs: upsampled lag index
   std::vector<float> frac_;                       // members x pairs: its fractional part
-  std::vector<std::uint32_t> range_a_, range_b_;  // cells x pairs: the two sparse-table reads of the interval
+  std::vector<std::uint32_t> range_a_, range_b_;  // pairs x cells: the two sparse-table reads of the interval
   std::vector<float> table_;                      // levels x pairs x row: range maxima over 2^level lags
   std::vector<float> bound_;                      // cells
   std::vector<std::uint32_t> order_;              // cells, by decreasing bound
