@@ -43,8 +43,9 @@ noise_reducer::noise_reducer(const settings& s, int first_bin, int last_bin)
       window_frames_(std::max(4, static_cast<int>(std::lround(minimum_window_s * 1000.0 / s.hop_ms)))),
       num_channels_(s.num_channels) {
   const auto n = static_cast<std::size_t>(std::max(0, last_ - first_ + 1));
-  for (auto* v : {&smoothed_, &minimum_, &running_min_, &presence_, &noise_, &reverb_, &excess_, &clean_, &power_,
-                  &smoothed_f_, &floor_, &learnt_mass_, &level_, &match_learnt_, &match_own_, &scratch_})
+  for (auto* v :
+       {&smoothed_, &minimum_, &running_min_, &presence_, &noise_, &reverb_, &excess_, &clean_, &power_, &smoothed_f_,
+        &floor_, &learnt_mass_, &level_, &match_learnt_, &match_own_, &scratch_, &learnt_coherence_})
     v->assign(n, 0.0f);
   const auto m = n * static_cast<std::size_t>(std::max(0, num_channels_ - 1));
   for (auto* v : {&phase_, &fast_, &slow_, &learnt_}) v->assign(m, cfloat(0.0f, 0.0f));
@@ -86,6 +87,7 @@ void noise_reducer::update_signatures(const spectra& in) noexcept {
   const cfloat* ref = in.channel(0);
   std::fill(match_learnt_.begin(), match_learnt_.end(), 0.0f);
   std::fill(scratch_.begin(), scratch_.end(), 0.0f);
+  std::fill(learnt_coherence_.begin(), learnt_coherence_.end(), 0.0f);
   for (int c = 0; c < others; ++c) {
     const cfloat* x = in.channel(c + 1);
     const std::size_t row = static_cast<std::size_t>(c) * bins;
@@ -105,12 +107,14 @@ void noise_reducer::update_signatures(const spectra& in) noexcept {
       phase_[row + i] = u;
       match_learnt_[i] += std::norm(f - learnt_[row + i]);
       scratch_[i] += std::norm(f - s);
+      learnt_coherence_[i] += std::norm(learnt_[row + i]);
     }
   }
   const float scale = 1.0f / static_cast<float>(others);
   for (std::size_t i = 0; i < bins; ++i) {
     match_learnt_[i] *= scale;
     scratch_[i] *= scale;
+    learnt_coherence_[i] *= scale;
   }
   smooth_in_frequency(scratch_, match_own_);
   std::copy(match_learnt_.begin(), match_learnt_.end(), scratch_.begin());
@@ -162,8 +166,16 @@ void noise_reducer::process(spectra& inout) noexcept {
     } else if (steady_frames_[i] < steady_needed) {
       ++steady_frames_[i];
     }
-    const bool fixed = others < 1 || steady_frames_[i] >= steady_needed ||
-                       (learnt_mass_[i] > 0.0f && match_learnt_[i] < match_limit && since_onset_[i] >= holdoff);
+    // A match with the learnt signature says "the same place" only where that signature is a place: where it is
+    // farther than match_limit from no signature at all (|learnt|^2 >= match_limit). Sensor noise and a diffuse
+    // field average to nearly 0 over the noise-only frames, and any frame whose 0.15 s phase is incoherent would
+    // match them: two talkers taking a bin in turns, or one talker's reverberant field (measured: 84-97 % of the
+    // band bins "fixed" through a two-talker scene, so lambda_n rose into the talkers). Such noise is learnt near
+    // the floor instead.
+    const bool place = learnt_coherence_[i] >= match_limit;
+    const bool fixed =
+        others < 1 || steady_frames_[i] >= steady_needed ||
+        (learnt_mass_[i] > 0.0f && place && match_learnt_[i] < match_limit && since_onset_[i] >= holdoff);
     fixed_[i] = fixed ? 1 : 0;
     // This frame is weighed against the noise estimated from the frames before it (MCRA's estimate is for the
     // next frame): at an onset the update below already takes in part of the onset.

@@ -313,9 +313,14 @@ TEST(fuse, an_array_cut_from_the_broker_for_5_s_is_bridged_and_taken_back) {
 // `earshot fuse --replay` (no broker: the frames arrive in stamp order, so the result is the same in every run),
 // scored against the world truth. The issue's targets are median <= 0.25 m, p90 <= 0.5 m, no fused id switch.
 // Measured 0.173 m, 0.417 m, 0 with the arrays' outputs of 2026-12-18 before the noise reducer's change of that
-// day (issue 14 item 1), and 0.246 m, 0.592 m, 2 id switches, detection 0.855 after it: the arrays' own trackers
-// now switch ids more on this scene (left: 0 -> 2 on the walker), and fusion carries that. The bounds guard the
-// measured level with a 10 % margin (the replay is deterministic); the targets are not met now (docs/ACCURACY.md).
+// day (issue 14 item 1), 0.246 m, 0.592 m, 2 id switches, detection 0.855 after it, and 0.282 m, 0.770 m, 0 id
+// switches, detection 0.967 since the noise reducer no longer takes an incoherent frame for the learnt (incoherent)
+// noise (2026-12-21): each array's own tracker now holds both talkers better (left walker tracked 91 -> 99 %, 2 -> 0
+// id switches; right walker 78 -> 89 %), the standing talker is fused in 95 % of its frames instead of 85 %, and
+// those frames carry the left array's 4-13 deg direction error at 4.6 m into the fix (its fused median 0.38 ->
+// 0.42 m). So the id-switch bound is the target (0) and detection is raised to 0.9, while median and p90 are
+// bounded at the new measured level with a 10 % margin (loosened from 0.27 / 0.65: the reason above); the median
+// and p90 targets are not met (docs/ACCURACY.md). The replay is deterministic.
 TEST(fuse, replay_of_two_talkers_in_a_room_is_fused_in_metres) {
   const std::string dir = fuse_artifacts + "/replay";
   fs::create_directories(dir);
@@ -371,10 +376,10 @@ TEST(fuse, replay_of_two_talkers_in_a_room_is_fused_in_metres) {
   std::printf("replayed fusion: median %.3f m, p90 %.3f m, detection %.3f, id switches %d\n",
               ev["median_m"].get<double>(), ev["p90_m"].get<double>(), ev["detection_share"].get<double>(),
               ev["id_switches"].get<int>());
-  EXPECT_LE(ev["median_m"].get<double>(), 0.27);
-  EXPECT_LE(ev["p90_m"].get<double>(), 0.65);
-  EXPECT_GE(ev["detection_share"].get<double>(), 0.8);
-  EXPECT_LE(ev["id_switches"].get<int>(), 2);
+  EXPECT_LE(ev["median_m"].get<double>(), 0.31);
+  EXPECT_LE(ev["p90_m"].get<double>(), 0.85);
+  EXPECT_GE(ev["detection_share"].get<double>(), 0.9);
+  EXPECT_EQ(ev["id_switches"].get<int>(), 0);
 
   // Bad use: --replay and --mqtt together, a config or frames file that is not there: exit 2, naming it.
   EXPECT_EQ(WEXITSTATUS(run_command(bin + " fuse --mqtt mqtt://127.0.0.1:1" + replay + " --output /dev/null 2> " + dir +

@@ -7,10 +7,12 @@
 // - what counts as noise (issue 14 item 1): MCRA alone takes any sound that plays for a second or two without a
 //   pause for noise. lambda_n may rise only where the bin is "fixed in place" or back near its floor. Fixed in
 //   place: its spatial signature (the phase of X_c X_0* for every channel c against channel 0, averaged over
-//   0.15 s) matches the signature learnt from the noise-only frames, or it has matched its own 1 s average,
-//   without a power onset (6 dB over the last 0.5 s), for 5 s. Near its floor: the smoothed power S below 1.5 x
-//   a minimum of S that rises at most 4 dB/s (a fan heard again in a talker's pause). Elsewhere lambda_n may
-//   fall but not rise, and it never sits below the floor. What is there from the first frame is taken for noise;
+//   0.15 s) matches the signature learnt from the noise-only frames where that is coherent (|learnt|^2 >= 0.5: a
+//   place, not the nearly-0 average of sensor noise or a diffuse field, which any incoherent frame matches), or it has
+//   matched its own 1 s average, without a power onset (6 dB over the last 0.5 s), for 5 s. Near its floor: the
+//   smoothed power S below 1.5 x a minimum of S that rises at most 4 dB/s (a fan heard again in a talker's pause).
+//   Elsewhere lambda_n may fall but not rise, and it never sits below the floor. What is there from the first frame is
+//   taken for noise;
 // - reverberation and precedence: lambda_r(k) = gamma lambda_r'(k) + (1 - gamma) max(P'(k) - lambda_n'(k), 0),
 //   what the frames before held above the stationary noise, decaying as a diffuse field does (60 dB per RT60: per
 //   hop h the power falls by gamma = 10^(-6 h / RT60); filter.reverb_rt60_s; 0.5 s: gamma = 0.25 at a 50 ms hop),
@@ -69,6 +71,7 @@ class noise_reducer {
   std::vector<float> learnt_mass_, level_;       // the learnt signature's weight; the 0.5 s power for onsets
   std::vector<float> match_learnt_, match_own_;  // mean |fast - learnt|^2, |fast - slow|^2, then smoothed
   std::vector<float> scratch_;
+  std::vector<float> learnt_coherence_;  // mean |learnt|^2 over the pairs: how much the learnt noise is a place
   std::vector<int> steady_frames_, since_onset_;  // frames matching the own average; frames since an onset
   std::vector<unsigned char> fixed_;
 };
