@@ -19,6 +19,10 @@ struct separator::slot_state {
   std::vector<float> clean;      // nk: previous sub-frame's |G y|^2 (decision-directed SNR)
   std::vector<float> share;      // nk: the track's share of the bin among the tracks' directions
   std::vector<float> tail;       // nk: |y|^2 held and decaying as the room's reverberation does
+  std::vector<float> fine_p;     // fq x fnb: the beam's power in the short frames of the shares' STFT
+  std::vector<float> fine_tail;  // fnb: ... held and decaying (the tail at that resolution)
+  std::vector<float> fine_s;     // fnb: the shares of one short frame
+  std::vector<float> fine_den;   // nk: the sum of the weights of the shares averaged into each bin
   std::vector<cfloat> r;         // nk x m x m: interference-plus-noise cross-spectra
   std::vector<float> acc;        // ns: overlap-add accumulator
   std::vector<float> out;        // this frame's output samples
@@ -93,6 +97,18 @@ int nearest_power_of_two(double x) noexcept {
   return x - p > 2.0 * p - x ? 2 * p : p;
 }
 
+/// q short Hann windows of ns samples every hs from off, each over the long frame's window h (n samples) and the
+/// inverse FFT's 1/n: what turns an inverse FFT of the long frame's spectrum into the short frames' windowed samples.
+std::vector<float> short_over_long(const float* h, int n, int ns, int q, int hs, int off) {
+  const auto hw = hann_window(static_cast<std::size_t>(ns));
+  std::vector<float> u(static_cast<std::size_t>(q) * static_cast<std::size_t>(ns));
+  for (int j = 0; j < q; ++j)
+    for (int t = 0; t < ns; ++t)
+      u[static_cast<std::size_t>(j * ns + t)] = static_cast<float>(
+          hw[static_cast<std::size_t>(t)] / (static_cast<double>(n) * h[static_cast<std::size_t>(off + j * hs + t)]));
+  return u;
+}
+
 }  // namespace
 
 separator::separator(const settings& s, const separate_options& o)
@@ -153,12 +169,7 @@ separator::separator(const settings& s, const separate_options& o)
     recon_ = std::make_unique<inverse_real_fft>(static_cast<std::size_t>(n_), static_cast<std::size_t>(m_));
     sub_fft_ = std::make_unique<real_fft>(static_cast<std::size_t>(ns_),
                                           static_cast<std::size_t>(m_) * static_cast<std::size_t>(q_));
-    unwindow_.resize(static_cast<std::size_t>(q_) * static_cast<std::size_t>(ns_));
-    for (int j = 0; j < q_; ++j)
-      for (int t = 0; t < ns_; ++t)
-        unwindow_[static_cast<std::size_t>(j * ns_ + t)] =
-            static_cast<float>(hw[static_cast<std::size_t>(t)] /
-                               (static_cast<double>(n_) * h[static_cast<std::size_t>(off_ + j * hs_ + t)]));
+    unwindow_ = short_over_long(h.get(), n_, ns_, q_, hs_, off_);
   }
   // The noise reducer's presence (per pipeline bin) averaged over the pipeline bins of each sub-frame bin.
   presence_lo_.resize(static_cast<std::size_t>(nk_));
@@ -182,6 +193,26 @@ separator::separator(const settings& s, const separate_options& o)
   shadow_x_.assign(frame_size, cfloat{});
   mix_r_.assign(static_cast<std::size_t>(nk_) * mm, cfloat{});
   noise_r_.assign(static_cast<std::size_t>(nk_) * mm, cfloat{});
+  // The shares' own, shorter STFT (share_stft_s, with the pipeline's STFT only): fq Hann frames of fns samples
+  // every fhs (about half a frame; fq fhs = the pipeline's hop) in the middle of the pipeline's frame, where its
+  // window is well above 0; fine_win_ = the short window over the pipeline's (and the inverse FFT's 1/n).
+  if (direct_ && o.share_stft_s > 0) {
+    const int ns = nearest_power_of_two(o.share_stft_s * fs_);
+    int fq = ns >= 64 && ns < n_ ? std::max(1, 2 * hop_ / ns) : 0;
+    while (fq > 0 && hop_ % fq != 0) ++fq;
+    const int fhs = fq > 0 ? hop_ / fq : 0, span = hop_ - fhs + ns, off = (n_ - span) / 2;
+    if (fq > 0 && span <= n_ && h[static_cast<std::size_t>(off)] > 1e-3f) {
+      fq_ = fq;
+      fns_ = ns;
+      fhs_ = fhs;
+      foff_ = off;
+      fnb_ = ns / 2 + 1;
+      fine_inv_ = std::make_unique<inverse_real_fft>(static_cast<std::size_t>(n_), 1, true);
+      fine_fft_ = std::make_unique<real_fft>(static_cast<std::size_t>(ns), static_cast<std::size_t>(fq_));
+      fine_win_ = short_over_long(h.get(), n_, ns, fq_, fhs_, foff_);
+      fine_decay_ = static_cast<float>(std::pow(10.0, -6.0 * fhs_ / (fs_ * std::max(o.tail_rt60_s, 1e-3))));
+    }
+  }
   tail_decay_ = static_cast<float>(std::pow(10.0, -6.0 * hs_ / (fs_ * std::max(o.tail_rt60_s, 1e-3))));
   rate_ = static_cast<float>(std::min(1.0, hs_ / (fs_ * std::max(o.interference_s, 1e-3))));
   for (int i = 0; i < max_tracks; ++i) {
@@ -193,6 +224,10 @@ separator::separator(const settings& s, const separate_options& o)
     st->clean.assign(static_cast<std::size_t>(nk_), 0.0f);
     st->share.assign(static_cast<std::size_t>(nk_), 1.0f);
     st->tail.assign(static_cast<std::size_t>(nk_), 0.0f);
+    st->fine_p.assign(static_cast<std::size_t>(fq_) * static_cast<std::size_t>(fnb_), 0.0f);
+    st->fine_tail.assign(static_cast<std::size_t>(fnb_), 0.0f);
+    st->fine_s.assign(static_cast<std::size_t>(fnb_), 0.0f);
+    st->fine_den.assign(static_cast<std::size_t>(nk_), 0.0f);
     st->r.assign(static_cast<std::size_t>(nk_) * mm, cfloat{});
     st->acc.assign(static_cast<std::size_t>(ns_), 0.0f);
     st->out.assign(static_cast<std::size_t>(preroll_ + 1) * hop_ + ns_, 0.0f);
@@ -359,6 +394,66 @@ void separator::dominance(const cfloat* sub, int j) noexcept {
   }
 }
 
+void separator::fine_shares() noexcept {
+  // Each used beam at the shares' shorter STFT: its frame's samples back (inverse FFT over the pipeline's window),
+  // fq short Hann frames, their powers; then each short bin's share per short frame (against the others' powers or
+  // their tails, as in dominance()), averaged back to each pipeline bin from the short bin nearest its frequency,
+  // weighted by the track's own power in that short frame (the part of the bin's energy the shares give it).
+  for (auto& sp : slots_) {
+    if (!sp->used) continue;
+    cfloat* in = fine_inv_->input();
+    for (int k = 0; k < nk_; ++k) in[k0_ + k] = sp->y[static_cast<std::size_t>(k)];
+    fine_inv_->execute();
+    const float* t = fine_inv_->output();
+    float* sub = fine_fft_->input();
+    for (int j = 0; j < fq_; ++j)
+      for (int i = 0; i < fns_; ++i)
+        sub[j * fns_ + i] = t[foff_ + j * fhs_ + i] * fine_win_[static_cast<std::size_t>(j * fns_ + i)];
+    fine_fft_->execute();
+    const cfloat* f = fine_fft_->output();
+    for (int e = 0; e < fq_ * fnb_; ++e) sp->fine_p[static_cast<std::size_t>(e)] = std::norm(f[e]);
+  }
+  const float beta = opt_.dominance_power;
+  for (auto& a : slots_)
+    if (a->used) {
+      std::fill(a->share.begin(), a->share.end(), 0.0f);
+      std::fill(a->fine_den.begin(), a->fine_den.end(), 0.0f);
+    }
+  const double ratio = static_cast<double>(fns_) / n_;
+  for (int j = 0; j < fq_; ++j) {
+    for (int kf = 0; kf < fnb_; ++kf) {
+      const auto e = static_cast<std::size_t>(j * fnb_ + kf);
+      for (auto& a : slots_) {
+        if (!a->used) continue;
+        const float own = std::pow(a->fine_p[e] + 1e-30f, beta);
+        float others = 0;
+        for (const auto& b : slots_)
+          if (b->used && b.get() != a.get())
+            others += std::pow(
+                std::max(b->fine_p[e], opt_.tail_weight * b->fine_tail[static_cast<std::size_t>(kf)]) + 1e-30f, beta);
+        a->fine_s[static_cast<std::size_t>(kf)] = own / (own + others);
+      }
+      for (auto& b : slots_)
+        if (b->used) {
+          float& q = b->fine_tail[static_cast<std::size_t>(kf)];
+          q = std::max(b->fine_p[e], fine_decay_ * q);
+        }
+    }
+    for (auto& a : slots_) {
+      if (!a->used) continue;
+      for (int k = 0; k < nk_; ++k) {
+        const int kf = std::clamp(static_cast<int>(std::lround((k0_ + k) * ratio)), 0, fnb_ - 1);
+        const float wgt = a->fine_p[static_cast<std::size_t>(j * fnb_ + kf)] + 1e-30f;
+        a->share[static_cast<std::size_t>(k)] += wgt * a->fine_s[static_cast<std::size_t>(kf)];
+        a->fine_den[static_cast<std::size_t>(k)] += wgt;
+      }
+    }
+  }
+  for (auto& a : slots_)
+    if (a->used)
+      for (int k = 0; k < nk_; ++k) a->share[static_cast<std::size_t>(k)] /= a->fine_den[static_cast<std::size_t>(k)];
+}
+
 void separator::post(slot_state& st, int j, bool alone) noexcept {
   const auto mm = static_cast<std::size_t>(m_) * m_;
   const auto base = static_cast<std::size_t>(j) * nk_;
@@ -523,7 +618,10 @@ void separator::process(const spectra& x, const track_set& tracks, std::int64_t 
     const cfloat* sub = f + static_cast<std::size_t>(j) * sub_size;
     for (auto& sp : slots_)
       if (sp->used) beam(*sp, sub, j);
-    if (!alone) dominance(sub, j);
+    if (!alone && fq_ > 0)
+      fine_shares();
+    else if (!alone)
+      dominance(sub, j);
     for (auto& sp : slots_)
       if (sp->used) post(*sp, j, alone);
     for (auto& sp : slots_)
@@ -555,6 +653,7 @@ void separator::process(const spectra& x, const track_set& tracks, std::int64_t 
     std::fill(st.acc.begin(), st.acc.end(), 0.0f);
     std::fill(st.clean.begin(), st.clean.end(), 0.0f);
     std::fill(st.tail.begin(), st.tail.end(), 0.0f);
+    std::fill(st.fine_tail.begin(), st.fine_tail.end(), 0.0f);
     st.agc_level = 0;
     st.agc_gain = 1.0f;
     st.agc_hops = 0;

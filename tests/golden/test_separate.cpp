@@ -161,8 +161,9 @@ void report_and_check(const char* label, const separate_options& o, double min_g
   EXPECT_GE(sum / count, min_mean_gain_db);
 }
 
-// Measured 6.5-17.2 dB per talker, 11.0 dB on average (docs/ACCURACY.md "Separated streams"): the issue's
-// target of 12 dB is reached by 4 of the 12 talkers, not on average; the bounds guard the measured level.
+// Measured 6.4-18.0 dB per talker, 11.2 dB on average (docs/ACCURACY.md "Separated streams"; 11.0 dB with the
+// shares of the pipeline's frames, share_stft_s 0): the target of 12 dB is reached by 4 of the 12 talkers,
+// not on average; the bounds guard the measured level.
 TEST(Separate, TwoTalkersSirMvdr) { report_and_check("mvdr+postfilter", separate_options{}, 5.5, 10.0); }
 
 // The separator's own, shorter STFT (2048 samples every 800, three per pipeline hop; off by default): measured

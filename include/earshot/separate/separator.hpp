@@ -23,7 +23,12 @@
 //   dominance_power), q_b = max(p_b, gamma q_b') what the other track's beam held, decaying by 60 dB in
 //   tail_rt60_s (gamma per hop): the other talker's reverberation goes on after its direct sound, from every
 //   direction, so its recent power counts against this track's share too; with share_from_beams off, the shares
-//   of delay-and-sum's normalised powers instead. G_n = xi / (1 + xi) is a Wiener gain against the stationary
+//   of delay-and-sum's normalised powers instead. The shares are computed at a finer time resolution than the
+//   frames (share_stft_s, default 0.043: with the pipeline's 4096 / 2400 at 48 kHz, 2 Hann frames of 2048 every
+//   1200 in the middle of each frame, from each beam's output brought back to samples) and averaged back to the
+//   frame's bins, each short frame's share weighted by the track's own power in it; the gains and the synthesis
+//   stay the pipeline's. Measured (docs/ACCURACY.md "Separated streams"): 11.0 -> 11.2 dB mean SIR improvement,
+//   the recogniser 50 -> 58 % in two runs each. G_n = xi / (1 + xi) is a Wiener gain against the stationary
 //   noise through the beam, w^H N w (N: the noise's cross-spectra, learnt where presence is 0), with the
 //   decision-directed a-priori SNR xi (Ephraim & Malah). With one track, s_t = 1.
 // Synthesis: inverse FFT of G y, times the synthesis window g(n) = h(n) / sum_j h(n + j H)^2 (h the analysis
@@ -80,6 +85,10 @@ struct separate_options {
   bool share_from_beams = true;  ///< the shares from the tracks' own beam outputs (else from delay-and-sum's)
   float tail_weight = 3.0f;      ///< the others' reverberant tails in the share, x their held power
   double tail_rt60_s = 0.5;      ///< ... decaying by 60 dB in this time
+  /// The shares' own STFT frame, in seconds (rounded to a power of two of samples; frames every half of it): the
+  /// shares computed from the beams at that resolution and averaged back to the pipeline's frames, so the
+  /// synthesis stays the pipeline's (0: the shares of the pipeline's frames; only with stft_s 0).
+  double share_stft_s = 0.043;
   float null_weight = 10.0f;     ///< MVDR: the other tracks' direct paths in the model, x the mixture's power
   float diffuse_weight = 1.0f;   ///< MVDR: a diffuse field in the model, x the mixture's power
   bool agc = true;
@@ -135,6 +144,7 @@ class separator {
   void weights(slot_state& st) noexcept;                         // w for every bin
   void beam(slot_state& st, const cfloat* sub, int j) noexcept;  // y of sub-frame j
   void dominance(const cfloat* sub, int j) noexcept;             // every used slot's share of each bin
+  void fine_shares() noexcept;                                   // ... from the shares' shorter STFT
   void post(slot_state& st, int j, bool alone) noexcept;         // the post-filter's gains of sub-frame j
   void learn(slot_state& st, const cfloat* sub, const float* presence, bool alone) noexcept;
   void synthesise(slot_state& st, int j, std::int64_t sub_first) noexcept;
@@ -164,6 +174,11 @@ class separator {
   std::vector<cfloat> noise_r_;  // nk x m x m: the stationary noise's (presence 0)
   float rate_ = 0;               // recursive-average rate per frame
   float tail_decay_ = 0;         // per-hop power decay of the held tails
+  int fq_ = 0, fns_ = 0, fhs_ = 0, foff_ = 0, fnb_ = 0;  // the shares' STFT: frames per hop, frame, hop, offset, bins
+  float fine_decay_ = 0;                                 // ... the tails' decay per its hop
+  std::vector<float> fine_win_;                          // fq x fns: its window over the pipeline's (and 1/n)
+  std::unique_ptr<inverse_real_fft> fine_inv_;           // a beam's frame samples from its spectrum
+  std::unique_ptr<real_fft> fine_fft_;                   // ... its fq short frames
   std::vector<std::unique_ptr<slot_state>> slots_;
   std::vector<separated_stream> out_;
   std::vector<cfloat> chol_, solve_, model_;  // scratch: m x m, m, m x m
