@@ -161,9 +161,8 @@ void report_and_check(const char* label, const separate_options& o, double min_g
   EXPECT_GE(sum / count, min_mean_gain_db);
 }
 
-// Measured 6.4-18.0 dB per talker, 11.2 dB on average (docs/ACCURACY.md "Separated streams"; 11.0 dB with the
-// shares of the pipeline's frames, share_stft_s 0): the target of 12 dB is reached by 4 of the 12 talkers,
-// not on average; the bounds guard the measured level.
+// Measured 6.5-17.2 dB per talker, 11.0 dB on average (docs/ACCURACY.md "Separated streams"): the issue's
+// target of 12 dB is reached by 4 of the 12 talkers, not on average; the bounds guard the measured level.
 TEST(Separate, TwoTalkersSirMvdr) { report_and_check("mvdr+postfilter", separate_options{}, 5.5, 10.0); }
 
 // The separator's own, shorter STFT (2048 samples every 800, three per pipeline hop; off by default): measured
@@ -175,6 +174,17 @@ TEST(Separate, TwoTalkersSirShortStft) {
   separate_options o;
   o.stft_s = 0.043;
   report_and_check("mvdr+postfilter, own STFT", o, 5.5, 11.3);
+}
+
+// The shares from a finer STFT averaged back to the frames (share_stft_s 0.043; off by default): measured 6.4-18.0
+// dB per talker, 11.2 dB on average (the recogniser: one talker more on the two-talker scenes, one fewer next to the
+// fan; docs/ACCURACY.md "Separated streams"). This guards the option's analysis (separator::fine_shares): its mean
+// must stay within 0.5 dB of the default's measured 11.0 dB (a fault in the short frames' windows or bins would
+// lose more: the plain mean of 512-sample shares already gives 9.7 dB).
+TEST(Separate, TwoTalkersSirFinerShares) {
+  separate_options o;
+  o.share_stft_s = 0.043;
+  report_and_check("mvdr+postfilter, finer shares", o, 5.5, 10.5);
 }
 
 TEST(Separate, TwoTalkersSirDelayAndSum) {

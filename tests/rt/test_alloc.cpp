@@ -280,6 +280,13 @@ void separator_allocates_nothing(const earshot::separate_options& o) {
 
 TEST(rt, separator_allocates_nothing) { separator_allocates_nothing({}); }
 
+// The same with the shares from a finer STFT (separate_options::share_stft_s).
+TEST(rt, separator_with_finer_shares_allocates_nothing) {
+  earshot::separate_options o;
+  o.share_stft_s = 0.043;
+  separator_allocates_nothing(o);
+}
+
 // The same with the separator's own, shorter STFT (separate_options::stft_s).
 TEST(rt, separator_with_its_own_stft_allocates_nothing) {
   earshot::separate_options o;

@@ -23,12 +23,12 @@
 //   dominance_power), q_b = max(p_b, gamma q_b') what the other track's beam held, decaying by 60 dB in
 //   tail_rt60_s (gamma per hop): the other talker's reverberation goes on after its direct sound, from every
 //   direction, so its recent power counts against this track's share too; with share_from_beams off, the shares
-//   of delay-and-sum's normalised powers instead. The shares are computed at a finer time resolution than the
-//   frames (share_stft_s, default 0.043: with the pipeline's 4096 / 2400 at 48 kHz, 2 Hann frames of 2048 every
-//   1200 in the middle of each frame, from each beam's output brought back to samples) and averaged back to the
-//   frame's bins, each short frame's share weighted by the track's own power in it; the gains and the synthesis
-//   stay the pipeline's. Measured (docs/ACCURACY.md "Separated streams"): 11.0 -> 11.2 dB mean SIR improvement,
-//   the recogniser 50 -> 58 % in two runs each. G_n = xi / (1 + xi) is a Wiener gain against the stationary
+//   of delay-and-sum's normalised powers instead. Optionally (share_stft_s > 0; off by default) the shares are
+//   computed at a finer time resolution than the frames (0.043 with the pipeline's 4096 / 2400 at 48 kHz: 2 Hann
+//   frames of 2048 every 1200 in the middle of each frame, from each beam's output brought back to samples) and
+//   averaged back to the frame's bins, each short frame's share weighted by the track's own power in it; the gains
+//   and the synthesis stay the pipeline's. Measured (docs/ACCURACY.md "Separated streams"): 11.0 -> 11.2 dB mean
+//   SIR improvement; the recogniser 50 -> 58 % on the two-talker scenes but 80 -> 60 % next to the fan. G_n = xi / (1 + xi) is a Wiener gain against the stationary
 //   noise through the beam, w^H N w (N: the noise's cross-spectra, learnt where presence is 0), with the
 //   decision-directed a-priori SNR xi (Ephraim & Malah). With one track, s_t = 1.
 // Synthesis: inverse FFT of G y, times the synthesis window g(n) = h(n) / sum_j h(n + j H)^2 (h the analysis
@@ -87,8 +87,10 @@ struct separate_options {
   double tail_rt60_s = 0.5;      ///< ... decaying by 60 dB in this time
   /// The shares' own STFT frame, in seconds (rounded to a power of two of samples; frames every half of it): the
   /// shares computed from the beams at that resolution and averaged back to the pipeline's frames, so the
-  /// synthesis stays the pipeline's (0: the shares of the pipeline's frames; only with stft_s 0).
-  double share_stft_s = 0.043;
+  /// synthesis stays the pipeline's (only with stft_s 0). 0, the default: the shares of the pipeline's frames.
+  /// Measured (docs/ACCURACY.md "Separated streams"): 0.043 raises the SIR by 0.2 dB, the recogniser gains a
+  /// talker on the two-talker scenes and loses one next to the fan, so it is off.
+  double share_stft_s = 0.0;
   float null_weight = 10.0f;     ///< MVDR: the other tracks' direct paths in the model, x the mixture's power
   float diffuse_weight = 1.0f;   ///< MVDR: a diffuse field in the model, x the mixture's power
   bool agc = true;
