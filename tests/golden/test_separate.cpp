@@ -176,6 +176,17 @@ TEST(Separate, TwoTalkersSirShortStft) {
   report_and_check("mvdr+postfilter, own STFT", o, 5.5, 11.3);
 }
 
+// The shares from a finer STFT averaged back to the frames (share_stft_s 0.043; off by default): measured 6.4-18.0
+// dB per talker, 11.2 dB on average (the recogniser: one talker more on the two-talker scenes, one fewer next to the
+// fan; docs/ACCURACY.md "Separated streams"). This guards the option's analysis (separator::fine_shares): its mean
+// must stay within 0.5 dB of the default's measured 11.0 dB (a fault in the short frames' windows or bins would
+// lose more: the plain mean of 512-sample shares already gives 9.7 dB).
+TEST(Separate, TwoTalkersSirFinerShares) {
+  separate_options o;
+  o.share_stft_s = 0.043;
+  report_and_check("mvdr+postfilter, finer shares", o, 5.5, 10.5);
+}
+
 TEST(Separate, TwoTalkersSirDelayAndSum) {
   separate_options o;
   o.method = separate_method::ds;
