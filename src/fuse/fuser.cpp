@@ -83,12 +83,16 @@ bearing fuser::to_bearing(const std::string& array, const observation& o, double
     s.var_rad2 = (1.0 - opt_.scatter_alpha) * s.var_rad2 + opt_.scatter_alpha * a * a;
     s.mean = (1.0 - opt_.scatter_alpha) * s.mean + opt_.scatter_alpha * d;
   }
+  const bool fresh = s.t_s <= 0.0 || t_s - s.t_s > scatter_reset_s;
   s.t_s = std::max(t_s, 1e-9);
+  // A track first seen coasting counts from now: nothing tells how long it has coasted.
+  if (o.activity >= 0.5 || fresh) s.active_t_s = t_s;
   const double floor_rad = deg_to_rad(opt_.direction_sigma_deg);
+  const double coast_rad = deg_to_rad(opt_.coast_sigma_deg_per_s) * std::max(0.0, t_s - s.active_t_s);
   bearing b;
   b.origin = o.origin;
   b.direction = d;
-  b.sigma_rad = std::sqrt(floor_rad * floor_rad + s.var_rad2) * (o.activity < 0.5 ? 1.5 : 1.0);
+  b.sigma_rad = std::sqrt(floor_rad * floor_rad + s.var_rad2 + coast_rad * coast_rad);
   b.range_m = o.range_m;
   b.sigma_range_m = std::max(opt_.range_sigma_min_m, opt_.range_sigma_fraction * o.range_m);
   return b;

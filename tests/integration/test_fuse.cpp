@@ -318,9 +318,12 @@ TEST(fuse, an_array_cut_from_the_broker_for_5_s_is_bridged_and_taken_back) {
 // noise (2026-12-21): each array's own tracker now holds both talkers better (left walker tracked 91 -> 99 %, 2 -> 0
 // id switches; right walker 78 -> 89 %), the standing talker is fused in 95 % of its frames instead of 85 %, and
 // those frames carry the left array's 4-13 deg direction error at 4.6 m into the fix (its fused median 0.38 ->
-// 0.42 m). So the id-switch bound is the target (0) and detection is raised to 0.9, while median and p90 are
-// bounded at the new measured level with a 10 % margin (loosened from 0.27 / 0.65: the reason above); the median
-// and p90 targets are not met (docs/ACCURACY.md). The replay is deterministic.
+// 0.42 m). Since a coasting array track's direction uncertainty grows with the time since its last active frame
+// (docs/fuse.md "Coasting tracks"): 0.253 m, 0.703 m, 0 id switches, detection 0.924 (the standing talker's
+// stretch seen by the right array alone sits 1.08 m instead of 0.87 m from it, past the 1 m gate). So the id-switch
+// bound is the target (0), detection 0.9, and median and p90 are bounded at the measured level with a 10 % margin
+// (tightened from 0.31 / 0.85); the median and p90 targets are not met (docs/ACCURACY.md). The replay is
+// deterministic.
 TEST(fuse, replay_of_two_talkers_in_a_room_is_fused_in_metres) {
   const std::string dir = fuse_artifacts + "/replay";
   fs::create_directories(dir);
@@ -376,8 +379,8 @@ TEST(fuse, replay_of_two_talkers_in_a_room_is_fused_in_metres) {
   std::printf("replayed fusion: median %.3f m, p90 %.3f m, detection %.3f, id switches %d\n",
               ev["median_m"].get<double>(), ev["p90_m"].get<double>(), ev["detection_share"].get<double>(),
               ev["id_switches"].get<int>());
-  EXPECT_LE(ev["median_m"].get<double>(), 0.31);
-  EXPECT_LE(ev["p90_m"].get<double>(), 0.85);
+  EXPECT_LE(ev["median_m"].get<double>(), 0.28);
+  EXPECT_LE(ev["p90_m"].get<double>(), 0.77);
   EXPECT_GE(ev["detection_share"].get<double>(), 0.9);
   EXPECT_EQ(ev["id_switches"].get<int>(), 0);
 

@@ -4,7 +4,9 @@
 // the fuse lines.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "earshot/fuse/aligner.hpp"
@@ -174,6 +176,49 @@ TEST(fuse_fuser, a_missing_array_is_bridged_and_rejoins) {
       EXPECT_LT(out[0].sigma_m, 0.4);
     }
   }
+}
+
+// A coasting track (activity low) is the array tracker's prediction: its direction drifts from the source as
+// the time since its last active frame grows (here 12 degrees per second, for 1.5 s, at 4.8 m from array a).
+// Its uncertainty grows with that time, so the fused position follows the active array and the prediction, and
+// stays nearer the source than when a coasting ray keeps a fixed sigma (which the keep gate drops only late).
+TEST(fuse_fuser, a_coasting_tracks_ray_weighs_less_as_it_coasts) {
+  const vec3 s{5.5, 4.2, 1.5};
+  double worst = 0.0;
+  auto mean_error_while_coasting = [&](double coast_deg_per_s) {
+    worst = 0.0;
+    world w;
+    w.noise_deg = 1.0;
+    fuser_options opt;
+    opt.coast_sigma_deg_per_s = coast_deg_per_s;
+    fuser f(opt);
+    double sum = 0.0;
+    int n = 0;
+    for (int k = 0; k < 70; ++k) {
+      const double t = 0.05 * k;
+      observation oa = w.see(w.a, s, 1);
+      const double coast_s = std::max(0.0, t - 2.0);
+      if (coast_s > 0.0) {
+        oa.activity = 0.0;
+        oa.direction = turned(oa.direction, 12.0 * coast_s);
+      }
+      const auto out = f.step(t, {{"a", t, {oa}}, {"b", t, {w.see(w.b, s, 2)}}}, 2);
+      EXPECT_EQ(out.size(), k < 2 ? 0u : 1u) << "t " << t;
+      if (coast_s > 0.0 && out.size() == 1) {
+        sum += norm(out[0].position - s);
+        worst = std::max(worst, norm(out[0].position - s));
+        ++n;
+      }
+    }
+    EXPECT_GT(n, 25);
+    return sum / std::max(1, n);
+  };
+  const double honest = mean_error_while_coasting(fuser_options{}.coast_sigma_deg_per_s), honest_worst = worst;
+  const double fixed = mean_error_while_coasting(0.0), fixed_worst = worst;
+  std::printf("coasting ray: fused error mean %.3f m, worst %.3f m (fixed sigma: %.3f m, %.3f m)\n", honest,
+              honest_worst, fixed, fixed_worst);
+  EXPECT_LT(honest, 0.85 * fixed);  // measured 0.75 (seeded, deterministic)
+  EXPECT_LT(honest_worst, 0.9 * fixed_worst);  // measured 0.83
 }
 
 // Two talkers, each array's tracker then loses one of them (a sees only s1, b only s2), and new tracks come

@@ -3,7 +3,10 @@
 // each array's tracks as bearing rays (fuse/triangulate.hpp) with the array's track ids. Output: fused sources with
 // stable ids, world positions, their uncertainty and the arrays that see them.
 //   - Direction uncertainty of each array track: its measured scatter (the angle between its direction and a
-//     running mean of it) combined with a floor for what scatter cannot show (bias), sqrt(floor^2 + scatter^2).
+//     running mean of it) combined with a floor for what scatter cannot show (bias) and with the growth of a
+//     coasting track's error: a track whose activity is low carries the array tracker's prediction, not a
+//     measurement, and its direction drifts from the source as the time since its last active frame grows,
+//     sqrt(floor^2 + scatter^2 + (coast rate x time since active)^2).
 //   - Association: a fused source keeps the array tracks it was made from while their rays stay within a gate of
 //     its position (so an array's id switch cannot move it); other tracks join the source whose predicted position
 //     their ray passes closest (normalised residual within the gate, one track per array per source); the rest
@@ -50,6 +53,9 @@ struct array_observations {
 struct fuser_options {
   double direction_sigma_deg = 3.0;  ///< floor of every track's direction uncertainty (bias, unmeasured)
   double scatter_alpha = 0.1;        ///< weight of a new frame in a track's running mean direction and scatter
+  /// Growth of a track's direction uncertainty per second since its last frame with activity >= 0.5 (a coasting
+  /// track is the array tracker's prediction; docs/fuse.md "Coasting tracks").
+  double coast_sigma_deg_per_s = 10.0;
   /// The arrays' own distance, sigma = max(range_sigma_min_m, this x range): weak on purpose, since a single
   /// array's distance is biased in reverberation (shorter); it only keeps one ray's position finite along it.
   double range_sigma_fraction = 1.0;
@@ -103,6 +109,7 @@ class fuser {
     vec3 mean;  ///< running mean direction (not normalised)
     double var_rad2 = 0.0;
     double t_s = 0.0;
+    double active_t_s = 0.0;  ///< stamp of the track's last frame with activity >= 0.5
   };
   bearing to_bearing(const std::string& array, const observation& o, double t_s);
 
