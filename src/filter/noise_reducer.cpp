@@ -35,6 +35,115 @@ constexpr float floor_ratio = 1.5f;          // smoothed power below this times 
 float coefficient(double tau_s, double hop_s) { return static_cast<float>(std::exp(-hop_s / tau_s)); }
 int frames_of(double s, double hop_s) { return std::max(1, static_cast<int>(std::lround(s / hop_s))); }
 
+// The loops below are laid out for the compiler's vectoriser (the bins in the inner loop, no branch in it, every
+// select a choice between values already computed) and cloned for AVX2 (chosen once at load time; the avx2 target
+// has no FMA, so nothing is contracted): the same IEEE operations per bin, in the same order, as the bin-by-bin
+// loops they replaced, so the same values (scripts/output_digest.sh --check).
+
+// The triangle's bins where it fits whole (lo = h, hi = bins - h): out[i] = (sum over d = -h..h, ascending, of
+// (h + 1 - |d|) in[i + d]) / total, each sum in the bin-by-bin loop's order (acc from 0, j ascending).
+__attribute__((target_clones("avx2", "default"))) void smooth_interior(const float* __restrict in,
+                                                                       float* __restrict out, std::size_t lo,
+                                                                       std::size_t hi, int h, float total) noexcept {
+  for (std::size_t i = lo; i < hi; ++i) out[i] = 0.0f;
+  for (int d = -h; d <= h; ++d) {
+    const auto wd = static_cast<float>(h + 1 - std::abs(d));
+    const float* __restrict src = in + d;  // in + i + d, i >= h >= -d
+    for (std::size_t i = lo; i < hi; ++i) out[i] += wd * src[i];
+  }
+  for (std::size_t i = lo; i < hi; ++i) out[i] /= total;
+}
+
+// Mean power over the channels of the band bins: power[i] = max((sum over c, ascending, of |X_c|^2) / channels,
+// 1e-30), |X|^2 as std::norm computes it (re^2 + im^2).
+__attribute__((target_clones("avx2", "default"))) void mean_power(const spectra& in, int first, std::size_t bins,
+                                                                  float* __restrict power) noexcept {
+  for (std::size_t i = 0; i < bins; ++i) power[i] = 0.0f;
+  for (int c = 0; c < in.num_channels; ++c) {
+    const float* __restrict x = reinterpret_cast<const float*>(in.channel(c) + first);
+    for (std::size_t i = 0; i < bins; ++i) power[i] += x[2 * i] * x[2 * i] + x[2 * i + 1] * x[2 * i + 1];
+  }
+  const auto channels = static_cast<float>(in.num_channels);
+  for (std::size_t i = 0; i < bins; ++i) power[i] = std::max(power[i] / channels, 1e-30f);
+}
+
+// One channel's row of the spatial signatures (update_signatures): z = X_c X_0* (the complex product as GCC's
+// expands it: re = a c - b d, im = a d + b c with d = -Im X_0), u = z / |z| (0 where |z| = 0), the averages, and
+// the sums over the channels of |fast - learnt|^2, |fast - slow|^2 and |learnt|^2.
+struct signature_row {
+  const float *x, *ref;  // interleaved re, im from the band's first bin
+  float *phase_re, *phase_im, *fast_re, *fast_im, *slow_re, *slow_im, *learnt_re, *learnt_im;
+  float *match_learnt, *match_own, *coherence;
+};
+
+__attribute__((target_clones("avx2", "default"))) void update_row(const signature_row& row, std::size_t bins,
+                                                                  float a_f, float a_s, bool first) noexcept {
+  const float* __restrict x = row.x;
+  const float* __restrict ref = row.ref;
+  float* __restrict pr = row.phase_re;
+  float* __restrict pi = row.phase_im;
+  float* __restrict fr = row.fast_re;
+  float* __restrict fi = row.fast_im;
+  float* __restrict sr = row.slow_re;
+  float* __restrict si = row.slow_im;
+  float* __restrict lr = row.learnt_re;
+  float* __restrict li = row.learnt_im;
+  float* __restrict ml = row.match_learnt;
+  float* __restrict mo = row.match_own;
+  float* __restrict co = row.coherence;
+  const float b_f = 1.0f - a_f, b_s = 1.0f - a_s;
+  if (first) {
+    for (std::size_t i = 0; i < bins; ++i) {
+      const float xr = x[2 * i], xi = x[2 * i + 1], rr = ref[2 * i], ri = -ref[2 * i + 1];
+      const float zr = xr * rr - xi * ri, zi = xr * ri + xi * rr;
+      const float n2 = zr * zr + zi * zi;
+      const float r = 1.0f / std::sqrt(n2 > 0.0f ? n2 : 1.0f);
+      const float inv = n2 > 0.0f ? r : 0.0f;
+      const float ur = zr * inv, ui = zi * inv;
+      fr[i] = sr[i] = lr[i] = pr[i] = ur;
+      fi[i] = si[i] = li[i] = pi[i] = ui;
+      const float dl = ur - ur, ds = ur - ur, dli = ui - ui, dsi = ui - ui;
+      ml[i] += dl * dl + dli * dli;
+      mo[i] += ds * ds + dsi * dsi;
+      co[i] += ur * ur + ui * ui;
+    }
+    return;
+  }
+  for (std::size_t i = 0; i < bins; ++i) {
+    const float xr = x[2 * i], xi = x[2 * i + 1], rr = ref[2 * i], ri = -ref[2 * i + 1];
+    const float zr = xr * rr - xi * ri, zi = xr * ri + xi * rr;
+    const float n2 = zr * zr + zi * zi;
+    const float r = 1.0f / std::sqrt(n2 > 0.0f ? n2 : 1.0f);
+    const float inv = n2 > 0.0f ? r : 0.0f;
+    const float ur = zr * inv, ui = zi * inv;
+    const float f_r = a_f * fr[i] + b_f * ur, f_i = a_f * fi[i] + b_f * ui;
+    const float s_r = a_s * sr[i] + b_s * ur, s_i = a_s * si[i] + b_s * ui;
+    fr[i] = f_r;
+    fi[i] = f_i;
+    sr[i] = s_r;
+    si[i] = s_i;
+    pr[i] = ur;
+    pi[i] = ui;
+    const float dl = f_r - lr[i], dli = f_i - li[i], ds = f_r - s_r, dsi = f_i - s_i;
+    ml[i] += dl * dl + dli * dli;
+    mo[i] += ds * ds + dsi * dsi;
+    co[i] += lr[i] * lr[i] + li[i] * li[i];
+  }
+}
+
+// The learnt signature moved towards this frame's phase by rate[i] where that is above 0 (noise-only bins).
+__attribute__((target_clones("avx2", "default"))) void learn_row(float* __restrict lr, float* __restrict li,
+                                                                 const float* __restrict pr,
+                                                                 const float* __restrict pi,
+                                                                 const float* __restrict rate,
+                                                                 std::size_t bins) noexcept {
+  for (std::size_t i = 0; i < bins; ++i) {
+    const float nr = lr[i] + rate[i] * (pr[i] - lr[i]), ni = li[i] + rate[i] * (pi[i] - li[i]);
+    lr[i] = rate[i] > 0.0f ? nr : lr[i];
+    li[i] = rate[i] > 0.0f ? ni : li[i];
+  }
+}
+
 }  // namespace
 
 noise_reducer::noise_reducer(const settings& s, int first_bin, int last_bin)
@@ -45,10 +154,11 @@ noise_reducer::noise_reducer(const settings& s, int first_bin, int last_bin)
   const auto n = static_cast<std::size_t>(std::max(0, last_ - first_ + 1));
   for (auto* v :
        {&smoothed_, &minimum_, &running_min_, &presence_, &noise_, &reverb_, &excess_, &clean_, &power_, &smoothed_f_,
-        &floor_, &learnt_mass_, &level_, &match_learnt_, &match_own_, &scratch_, &learnt_coherence_})
+        &floor_, &learnt_mass_, &level_, &match_learnt_, &match_own_, &scratch_, &learnt_coherence_, &learn_rate_})
     v->assign(n, 0.0f);
   const auto m = n * static_cast<std::size_t>(std::max(0, num_channels_ - 1));
-  for (auto* v : {&phase_, &fast_, &slow_, &learnt_}) v->assign(m, cfloat(0.0f, 0.0f));
+  for (auto* v : {&phase_re_, &phase_im_, &fast_re_, &fast_im_, &slow_re_, &slow_im_, &learnt_re_, &learnt_im_})
+    v->assign(m, 0.0f);
   steady_frames_.assign(n, 0);
   since_onset_.assign(n, 0);
   fixed_.assign(n, 1);
@@ -64,7 +174,17 @@ noise_reducer::noise_reducer(const settings& s, int first_bin, int last_bin)
 void noise_reducer::smooth_in_frequency(const std::vector<float>& in, std::vector<float>& out) const noexcept {
   const std::size_t bins = in.size();
   const int h = half_width_;
+  const auto hw = static_cast<std::size_t>(h);
+  // Where the triangle fits whole, its sum of weights is the same for every bin (summed as below: j ascending).
+  const bool interior = bins > 2 * hw;
+  if (interior) {
+    float total = 0.0f;
+    for (int d = -h; d <= h; ++d) total += static_cast<float>(h + 1 - std::abs(d));
+    smooth_interior(in.data(), out.data(), hw, bins - hw, h, total);
+  }
   for (std::size_t i = 0; i < bins; ++i) {
+    if (interior && i == hw) i = bins - hw;  // the interior is done
+    if (i >= bins) break;
     float acc = 0.0f, total = 0.0f;
     const auto lo = static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, static_cast<std::ptrdiff_t>(i) - h));
     const std::size_t hi = std::min(bins - 1, i + static_cast<std::size_t>(h));
@@ -84,31 +204,18 @@ void noise_reducer::update_signatures(const spectra& in) noexcept {
   if (others < 1) return;
   const float a_f = coefficient(fast_s, hop_s_), a_s = coefficient(slow_s, hop_s_);
   const bool first = frames_ == 0;
-  const cfloat* ref = in.channel(0);
   std::fill(match_learnt_.begin(), match_learnt_.end(), 0.0f);
   std::fill(scratch_.begin(), scratch_.end(), 0.0f);
   std::fill(learnt_coherence_.begin(), learnt_coherence_.end(), 0.0f);
   for (int c = 0; c < others; ++c) {
-    const cfloat* x = in.channel(c + 1);
     const std::size_t row = static_cast<std::size_t>(c) * bins;
-    for (std::size_t i = 0; i < bins; ++i) {
-      const cfloat z = x[first_ + static_cast<int>(i)] * std::conj(ref[first_ + static_cast<int>(i)]);
-      const float n2 = z.real() * z.real() + z.imag() * z.imag();
-      const float inv = n2 > 0.0f ? 1.0f / std::sqrt(n2) : 0.0f;
-      const cfloat u(z.real() * inv, z.imag() * inv);
-      cfloat& f = fast_[row + i];
-      cfloat& s = slow_[row + i];
-      if (first) {
-        f = s = learnt_[row + i] = u;
-      } else {
-        f = a_f * f + (1.0f - a_f) * u;
-        s = a_s * s + (1.0f - a_s) * u;
-      }
-      phase_[row + i] = u;
-      match_learnt_[i] += std::norm(f - learnt_[row + i]);
-      scratch_[i] += std::norm(f - s);
-      learnt_coherence_[i] += std::norm(learnt_[row + i]);
-    }
+    const signature_row r{reinterpret_cast<const float*>(in.channel(c + 1) + first_),
+                          reinterpret_cast<const float*>(in.channel(0) + first_),
+                          phase_re_.data() + row, phase_im_.data() + row, fast_re_.data() + row,
+                          fast_im_.data() + row, slow_re_.data() + row, slow_im_.data() + row,
+                          learnt_re_.data() + row, learnt_im_.data() + row, match_learnt_.data(), scratch_.data(),
+                          learnt_coherence_.data()};
+    update_row(r, bins, a_f, a_s, first);
   }
   const float scale = 1.0f / static_cast<float>(others);
   for (std::size_t i = 0; i < bins; ++i) {
@@ -128,18 +235,13 @@ void noise_reducer::process(spectra& inout) noexcept {
   const float min_mass = static_cast<float>(frames_of(learnt_start_s, hop_s_));
   const int steady_needed = frames_of(steady_s, hop_s_), holdoff = frames_of(holdoff_s, hop_s_);
   const auto floor_rise = static_cast<float>(std::pow(10.0, floor_rise_db_per_s * hop_s_ / 10.0));
-  const int channels = inout.num_channels;
   const bool first = frames_ == 0;
   const bool reset = ++since_reset_ >= window_frames_;
   if (reset) since_reset_ = 0;
   float* weight = inout.weight.data();
   float* presence = inout.presence.data();
   const auto bins = static_cast<std::size_t>(last_ - first_ + 1);
-  for (std::size_t i = 0; i < bins; ++i) {
-    float p = 0.0f;
-    for (int c = 0; c < channels; ++c) p += std::norm(inout.channel(c)[first_ + static_cast<int>(i)]);
-    power_[i] = std::max(p / static_cast<float>(channels), 1e-30f);
-  }
+  mean_power(inout, first_, bins, power_.data());
   // The power smoothed across frequency: the minimum search and the presence decision then see a steady noise with
   // far less spread.
   smooth_in_frequency(power_, smoothed_f_);
@@ -233,15 +335,18 @@ void noise_reducer::process(spectra& inout) noexcept {
     presence[k] = noise_only ? 0.0f : 1.0f;
     excess_[i] = std::max(p - noise, 0.0f);
     // The learnt signature: averaged over the noise-only frames as the noise cross-spectra are.
+    // (moved per channel after this loop, by learn_rate_)
+    learn_rate_[i] = 0.0f;
     if (others >= 1) {
       if (noise_only) learnt_mass_[i] = keep_learnt * learnt_mass_[i] + 1.0f;
-      if (noise_only && !first) {
-        const float rate = 1.0f / std::max(learnt_mass_[i], min_mass);
-        for (int c = 0; c < others; ++c) {
-          const std::size_t at = static_cast<std::size_t>(c) * bins + i;
-          learnt_[at] += rate * (phase_[at] - learnt_[at]);
-        }
-      }
+      if (noise_only && !first) learn_rate_[i] = 1.0f / std::max(learnt_mass_[i], min_mass);
+    }
+  }
+  if (others >= 1 && !first) {
+    for (int c = 0; c < others; ++c) {
+      const std::size_t row = static_cast<std::size_t>(c) * bins;
+      learn_row(learnt_re_.data() + row, learnt_im_.data() + row, phase_re_.data() + row, phase_im_.data() + row,
+                learn_rate_.data(), bins);
     }
   }
   ++frames_;

@@ -65,9 +65,11 @@ class noise_reducer {
   std::vector<float> power_, smoothed_f_;  // this frame: mean power over the channels, and smoothed in frequency
   std::vector<float>
       floor_;  // a minimum of the smoothed power that rises at most floor_rise_db_per_s (issue 14 item 1)
-  // Spatial signatures, (channels - 1) x band bins each: this frame's unit phase of X_c X_0*, its 0.15 s average,
-  // its 1 s average, and the learnt noise's average (over noise-only frames).
-  std::vector<cfloat> phase_, fast_, slow_, learnt_;
+  // Spatial signatures, (channels - 1) x band bins each, real and imaginary parts apart (so that the loops over the
+  // bins vectorise): this frame's unit phase of X_c X_0*, its 0.15 s average, its 1 s average, and the learnt
+  // noise's average (over noise-only frames).
+  std::vector<float> phase_re_, phase_im_, fast_re_, fast_im_, slow_re_, slow_im_, learnt_re_, learnt_im_;
+  std::vector<float> learn_rate_;  // per bin: the rate the learnt signature moves by this frame (0: not at all)
   std::vector<float> learnt_mass_, level_;       // the learnt signature's weight; the 0.5 s power for onsets
   std::vector<float> match_learnt_, match_own_;  // mean |fast - learnt|^2, |fast - slow|^2, then smoothed
   std::vector<float> scratch_;
