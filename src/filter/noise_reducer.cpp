@@ -92,14 +92,22 @@ __attribute__((target_clones("avx2", "default"))) void update_row(const signatur
   float* __restrict mo = row.match_own;
   float* __restrict co = row.coherence;
   const float b_f = 1.0f - a_f, b_s = 1.0f - a_s;
+  const auto unit = [x, ref](std::size_t i, float& ur, float& ui) {
+    const float xr = x[2 * i], xi = x[2 * i + 1], rr = ref[2 * i], ri = -ref[2 * i + 1];
+    const float zr = xr * rr - xi * ri, zi = xr * ri + xi * rr;
+    const float n2 = zr * zr + zi * zi;
+    // z / |z| where |z|^2 > 0, else z * 0. The 0/1 factor goes on z, not on 1 / |z| (there GCC turns it into a
+    // select and sinks the square root and the division into a branch, which it cannot vectorise): r > 0 is finite,
+    // so (z * 1) * r = z * r and (z * 0) * r = z * 0, signs of zeros included.
+    const float keep = n2 > 0.0f ? 1.0f : 0.0f;
+    const float r = 1.0f / std::sqrt(n2 > 0.0f ? n2 : 1.0f);
+    ur = (zr * keep) * r;
+    ui = (zi * keep) * r;
+  };
   if (first) {
     for (std::size_t i = 0; i < bins; ++i) {
-      const float xr = x[2 * i], xi = x[2 * i + 1], rr = ref[2 * i], ri = -ref[2 * i + 1];
-      const float zr = xr * rr - xi * ri, zi = xr * ri + xi * rr;
-      const float n2 = zr * zr + zi * zi;
-      const float r = 1.0f / std::sqrt(n2 > 0.0f ? n2 : 1.0f);
-      const float inv = n2 > 0.0f ? r : 0.0f;
-      const float ur = zr * inv, ui = zi * inv;
+      float ur, ui;
+      unit(i, ur, ui);
       fr[i] = sr[i] = lr[i] = pr[i] = ur;
       fi[i] = si[i] = li[i] = pi[i] = ui;
       const float dl = ur - ur, ds = ur - ur, dli = ui - ui, dsi = ui - ui;
@@ -110,12 +118,8 @@ __attribute__((target_clones("avx2", "default"))) void update_row(const signatur
     return;
   }
   for (std::size_t i = 0; i < bins; ++i) {
-    const float xr = x[2 * i], xi = x[2 * i + 1], rr = ref[2 * i], ri = -ref[2 * i + 1];
-    const float zr = xr * rr - xi * ri, zi = xr * ri + xi * rr;
-    const float n2 = zr * zr + zi * zi;
-    const float r = 1.0f / std::sqrt(n2 > 0.0f ? n2 : 1.0f);
-    const float inv = n2 > 0.0f ? r : 0.0f;
-    const float ur = zr * inv, ui = zi * inv;
+    float ur, ui;
+    unit(i, ur, ui);
     const float f_r = a_f * fr[i] + b_f * ur, f_i = a_f * fi[i] + b_f * ui;
     const float s_r = a_s * sr[i] + b_s * ur, s_i = a_s * si[i] + b_s * ui;
     fr[i] = f_r;
@@ -131,16 +135,17 @@ __attribute__((target_clones("avx2", "default"))) void update_row(const signatur
   }
 }
 
-// The learnt signature moved towards this frame's phase by rate[i] where that is above 0 (noise-only bins).
+// The learnt signature moved towards this frame's phase by rate[i] (0 but in the noise-only bins).
 __attribute__((target_clones("avx2", "default"))) void learn_row(float* __restrict lr, float* __restrict li,
                                                                  const float* __restrict pr,
                                                                  const float* __restrict pi,
                                                                  const float* __restrict rate,
                                                                  std::size_t bins) noexcept {
   for (std::size_t i = 0; i < bins; ++i) {
-    const float nr = lr[i] + rate[i] * (pr[i] - lr[i]), ni = li[i] + rate[i] * (pi[i] - li[i]);
-    lr[i] = rate[i] > 0.0f ? nr : lr[i];
-    li[i] = rate[i] > 0.0f ? ni : li[i];
+    // rate 0: l + 0 * (p - l) = l (p - l is finite), but for the sign of a zero, which only ever reaches a square
+    // or a sum with a nonzero value.
+    lr[i] += rate[i] * (pr[i] - lr[i]);
+    li[i] += rate[i] * (pi[i] - li[i]);
   }
 }
 
