@@ -29,13 +29,12 @@ __attribute__((target_clones("avx2", "default"))) float range_maxima(const float
 // bound[c] = sum over pairs q, in order, of max(T[a[q][c]], T[b[q][c]]).
 __attribute__((target_clones("avx2", "default"))) void cell_bounds(const float* __restrict table,
                                                                    const std::uint32_t* __restrict a,
-                                                                   const std::uint32_t* __restrict b,
-                                                                   std::size_t pairs, std::size_t cells,
+                                                                   const std::uint32_t* __restrict b, std::size_t pairs,
+                                                                   std::size_t cells,
                                                                    float* __restrict bound) noexcept {
   for (std::size_t c = 0; c < cells; ++c) bound[c] = 0.0f;
   for (std::size_t q = 0; q < pairs; ++q)
-    for (std::size_t c = 0; c < cells; ++c)
-      bound[c] += std::max(table[a[q * cells + c]], table[b[q * cells + c]]);
+    for (std::size_t c = 0; c < cells; ++c) bound[c] += std::max(table[a[q * cells + c]], table[b[q * cells + c]]);
 }
 
 }  // namespace
@@ -113,12 +112,12 @@ lag_search::lag_search(const sphere_grid& grid, const tdoa_table& tdoa, const la
 
 void lag_search::map(const float* rows, float scale, float* out) const noexcept {
   const auto n = static_cast<std::uint32_t>(point_.size());
-  std::uint32_t m = 0;
-  for (float e[4]; m + 4 <= n; m += 4) {
-    member_energies4(rows, m, e);
-    for (std::uint32_t j = 0; j < 4; ++j) out[point_[m + j]] = e[j] * scale;
+  float e[4];
+  for (std::uint32_t m = 0; m < n; m += 4) {
+    const std::uint32_t count = std::min<std::uint32_t>(4, n - m);
+    member_energies(rows, m, count, e);
+    for (std::uint32_t j = 0; j < count; ++j) out[point_[m + j]] = e[j] * scale;
   }
-  for (; m < n; ++m) out[point_[m]] = member_energy(rows, m) * scale;
 }
 
 int lag_search::best(const float* rows, int k, hit* out) noexcept {
@@ -157,12 +156,7 @@ int lag_search::best(const float* rows, int k, hit* out) noexcept {
     float e[4];
     for (std::uint32_t m = cell_begin_[c]; m < end; ++m) {
       const std::uint32_t slot = (m - cell_begin_[c]) % 4;
-      if (slot == 0) {
-        if (m + 4 <= end)
-          member_energies4(rows, m, e);
-        else
-          for (std::uint32_t r = m; r < end; ++r) e[r - m] = member_energy(rows, r);
-      }
+      if (slot == 0) member_energies(rows, m, std::min<std::uint32_t>(4, end - m), e);
       const hit h{point_[m], e[slot]};
       if (count == k && !better(h, out[k - 1])) continue;
       int j = count < k ? count++ : k - 1;

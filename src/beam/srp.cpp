@@ -58,8 +58,10 @@ struct pair_inputs {
 // bin-by-bin loop it replaced.
 // Cloned for AVX2 (eight bins at a time where the CPU has it, chosen once at load time): the same IEEE operations
 // per bin (the avx2 target has no FMA, so nothing is contracted), so the same values as the SSE2 baseline's.
-__attribute__((target_clones("avx2", "default"))) void pair_bins(const pair_inputs& in, int count, float* __restrict noise, float* __restrict y,
-               float* __restrict residual, float* __restrict amp_out, float* __restrict power_out) noexcept {
+__attribute__((target_clones("avx2", "default"))) void pair_bins(const pair_inputs& in, int count,
+                                                                 float* __restrict noise, float* __restrict y,
+                                                                 float* __restrict residual, float* __restrict amp_out,
+                                                                 float* __restrict power_out) noexcept {
   const float* __restrict xi = in.xi;
   const float* __restrict xj = in.xj;
   const float* __restrict gi = in.gi;

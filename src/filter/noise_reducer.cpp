@@ -76,8 +76,8 @@ struct signature_row {
   float *match_learnt, *match_own, *coherence;
 };
 
-__attribute__((target_clones("avx2", "default"))) void update_row(const signature_row& row, std::size_t bins,
-                                                                  float a_f, float a_s, bool first) noexcept {
+__attribute__((target_clones("avx2", "default"))) void update_row(const signature_row& row, std::size_t bins, float a_f,
+                                                                  float a_s, bool first) noexcept {
   const float* __restrict x = row.x;
   const float* __restrict ref = row.ref;
   float* __restrict pr = row.phase_re;
@@ -110,9 +110,7 @@ __attribute__((target_clones("avx2", "default"))) void update_row(const signatur
       unit(i, ur, ui);
       fr[i] = sr[i] = lr[i] = pr[i] = ur;
       fi[i] = si[i] = li[i] = pi[i] = ui;
-      const float dl = ur - ur, ds = ur - ur, dli = ui - ui, dsi = ui - ui;
-      ml[i] += dl * dl + dli * dli;
-      mo[i] += ds * ds + dsi * dsi;
+      // fast, slow and learnt are this phase: |fast - learnt|^2 and |fast - slow|^2 add +0 (ml, mo stay as they are).
       co[i] += ur * ur + ui * ui;
     }
     return;
@@ -137,8 +135,7 @@ __attribute__((target_clones("avx2", "default"))) void update_row(const signatur
 
 // The learnt signature moved towards this frame's phase by rate[i] (0 but in the noise-only bins).
 __attribute__((target_clones("avx2", "default"))) void learn_row(float* __restrict lr, float* __restrict li,
-                                                                 const float* __restrict pr,
-                                                                 const float* __restrict pi,
+                                                                 const float* __restrict pr, const float* __restrict pi,
                                                                  const float* __restrict rate,
                                                                  std::size_t bins) noexcept {
   for (std::size_t i = 0; i < bins; ++i) {
@@ -187,19 +184,21 @@ void noise_reducer::smooth_in_frequency(const std::vector<float>& in, std::vecto
     for (int d = -h; d <= h; ++d) total += static_cast<float>(h + 1 - std::abs(d));
     smooth_interior(in.data(), out.data(), hw, bins - hw, h, total);
   }
-  for (std::size_t i = 0; i < bins; ++i) {
-    if (interior && i == hw) i = bins - hw;  // the interior is done
-    if (i >= bins) break;
+  // The bins where the triangle is cut by the band's edges (every bin when it never fits whole).
+  const auto edge = [&](std::size_t i) {
     float acc = 0.0f, total = 0.0f;
     const auto lo = static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, static_cast<std::ptrdiff_t>(i) - h));
-    const std::size_t hi = std::min(bins - 1, i + static_cast<std::size_t>(h));
+    const std::size_t hi = std::min(bins - 1, i + hw);
     for (std::size_t j = lo; j <= hi; ++j) {
       const auto wj = static_cast<float>(h + 1 - std::abs(static_cast<int>(j) - static_cast<int>(i)));
       acc += wj * in[j];
       total += wj;
     }
     out[i] = acc / total;
-  }
+  };
+  const std::size_t low_end = interior ? hw : bins, high_begin = interior ? bins - hw : bins;
+  for (std::size_t i = 0; i < low_end; ++i) edge(i);
+  for (std::size_t i = high_begin; i < bins; ++i) edge(i);
 }
 
 // The bins' spatial signatures and how well this frame's matches the learnt noise's and the bin's own recent one.
@@ -216,9 +215,16 @@ void noise_reducer::update_signatures(const spectra& in) noexcept {
     const std::size_t row = static_cast<std::size_t>(c) * bins;
     const signature_row r{reinterpret_cast<const float*>(in.channel(c + 1) + first_),
                           reinterpret_cast<const float*>(in.channel(0) + first_),
-                          phase_re_.data() + row, phase_im_.data() + row, fast_re_.data() + row,
-                          fast_im_.data() + row, slow_re_.data() + row, slow_im_.data() + row,
-                          learnt_re_.data() + row, learnt_im_.data() + row, match_learnt_.data(), scratch_.data(),
+                          phase_re_.data() + row,
+                          phase_im_.data() + row,
+                          fast_re_.data() + row,
+                          fast_im_.data() + row,
+                          slow_re_.data() + row,
+                          slow_im_.data() + row,
+                          learnt_re_.data() + row,
+                          learnt_im_.data() + row,
+                          match_learnt_.data(),
+                          scratch_.data(),
                           learnt_coherence_.data()};
     update_row(r, bins, a_f, a_s, first);
   }
@@ -339,8 +345,8 @@ void noise_reducer::process(spectra& inout) noexcept {
     const bool noise_only = near_floor && presence_[i] < noise_only_presence && pf < noise_only_ratio * noise;
     presence[k] = noise_only ? 0.0f : 1.0f;
     excess_[i] = std::max(p - noise, 0.0f);
-    // The learnt signature: averaged over the noise-only frames as the noise cross-spectra are.
-    // (moved per channel after this loop, by learn_rate_)
+    // The learnt signature: averaged over the noise-only frames as the noise cross-spectra are (its rate here; each
+    // channel's row moves by it after this loop, learn_row).
     learn_rate_[i] = 0.0f;
     if (others >= 1) {
       if (noise_only) learnt_mass_[i] = keep_learnt * learnt_mass_[i] + 1.0f;

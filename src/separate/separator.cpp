@@ -109,6 +109,24 @@ std::vector<float> short_over_long(const float* h, int n, int ns, int q, int hs,
   return u;
 }
 
+/// One bin's shares among the used slots: each slot's power^beta against the others' powers or their held tails
+/// (tail_weight x tail, where larger), then every tail held and decaying: tail = max(power, decay tail). power(b),
+/// tail(b) (a float&) and share(b) (a float&) name the bin's values of slot b.
+template <class Slots, class Power, class Tail, class Share>
+void shares_against_tails(const Slots& slots, float beta, float tail_weight, float decay, Power power, Tail tail,
+                          Share share) noexcept {
+  for (const auto& a : slots) {
+    if (!a->used) continue;
+    const float own = std::pow(power(*a) + 1e-30f, beta);
+    float others = 0;
+    for (const auto& b : slots)
+      if (b->used && b.get() != a.get()) others += std::pow(std::max(power(*b), tail_weight * tail(*b)) + 1e-30f, beta);
+    share(*a) = own / (own + others);
+  }
+  for (const auto& b : slots)
+    if (b->used) tail(*b) = std::max(power(*b), decay * tail(*b));
+}
+
 }  // namespace
 
 separator::separator(const settings& s, const separate_options& o)
@@ -362,17 +380,9 @@ void separator::dominance(const cfloat* sub, int j) noexcept {
     // decaying as the room does) where those are larger.
     for (int k = 0; k < nk_; ++k) {
       const auto kk = static_cast<std::size_t>(k);
-      for (auto& a : slots_) {
-        if (!a->used) continue;
-        const float own = std::pow(std::norm(a->y[base + kk]) + 1e-30f, beta);
-        float others = 0;
-        for (const auto& b : slots_)
-          if (b->used && b.get() != a.get())
-            others += std::pow(std::max(std::norm(b->y[base + kk]), opt_.tail_weight * b->tail[kk]) + 1e-30f, beta);
-        a->share[kk] = own / (own + others);
-      }
-      for (auto& b : slots_)
-        if (b->used) b->tail[kk] = std::max(std::norm(b->y[base + kk]), tail_decay_ * b->tail[kk]);
+      shares_against_tails(
+          slots_, beta, opt_.tail_weight, tail_decay_, [&](const slot_state& b) { return std::norm(b.y[base + kk]); },
+          [&](slot_state& b) -> float& { return b.tail[kk]; }, [&](slot_state& b) -> float& { return b.share[kk]; });
     }
     return;
   }
@@ -422,22 +432,11 @@ void separator::fine_shares() noexcept {
   const double ratio = static_cast<double>(fns_) / n_;
   for (int j = 0; j < fq_; ++j) {
     for (int kf = 0; kf < fnb_; ++kf) {
-      const auto e = static_cast<std::size_t>(j * fnb_ + kf);
-      for (auto& a : slots_) {
-        if (!a->used) continue;
-        const float own = std::pow(a->fine_p[e] + 1e-30f, beta);
-        float others = 0;
-        for (const auto& b : slots_)
-          if (b->used && b.get() != a.get())
-            others += std::pow(
-                std::max(b->fine_p[e], opt_.tail_weight * b->fine_tail[static_cast<std::size_t>(kf)]) + 1e-30f, beta);
-        a->fine_s[static_cast<std::size_t>(kf)] = own / (own + others);
-      }
-      for (auto& b : slots_)
-        if (b->used) {
-          float& q = b->fine_tail[static_cast<std::size_t>(kf)];
-          q = std::max(b->fine_p[e], fine_decay_ * q);
-        }
+      const auto e = static_cast<std::size_t>(j * fnb_ + kf), f = static_cast<std::size_t>(kf);
+      shares_against_tails(
+          slots_, beta, opt_.tail_weight, fine_decay_, [&](const slot_state& b) { return b.fine_p[e]; },
+          [&](slot_state& b) -> float& { return b.fine_tail[f]; },
+          [&](slot_state& b) -> float& { return b.fine_s[f]; });
     }
     for (auto& a : slots_) {
       if (!a->used) continue;

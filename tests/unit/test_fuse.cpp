@@ -184,9 +184,11 @@ TEST(fuse_fuser, a_missing_array_is_bridged_and_rejoins) {
 // stays nearer the source than when a coasting ray keeps a fixed sigma (which the keep gate drops only late).
 TEST(fuse_fuser, a_coasting_tracks_ray_weighs_less_as_it_coasts) {
   const vec3 s{5.5, 4.2, 1.5};
-  double worst = 0.0;
-  auto mean_error_while_coasting = [&](double coast_deg_per_s) {
-    worst = 0.0;
+  struct errors {
+    double mean, worst;
+  };
+  auto errors_while_coasting = [&](double coast_deg_per_s) {
+    double worst = 0.0;
     world w;
     w.noise_deg = 1.0;
     fuser_options opt;
@@ -211,14 +213,14 @@ TEST(fuse_fuser, a_coasting_tracks_ray_weighs_less_as_it_coasts) {
       }
     }
     EXPECT_GT(n, 25);
-    return sum / std::max(1, n);
+    return errors{sum / std::max(1, n), worst};
   };
-  const double honest = mean_error_while_coasting(fuser_options{}.coast_sigma_deg_per_s), honest_worst = worst;
-  const double fixed = mean_error_while_coasting(0.0), fixed_worst = worst;
-  std::printf("coasting ray: fused error mean %.3f m, worst %.3f m (fixed sigma: %.3f m, %.3f m)\n", honest,
-              honest_worst, fixed, fixed_worst);
-  EXPECT_LT(honest, 0.85 * fixed);  // measured 0.75 (seeded, deterministic)
-  EXPECT_LT(honest_worst, 0.9 * fixed_worst);  // measured 0.83
+  const errors honest = errors_while_coasting(fuser_options{}.coast_sigma_deg_per_s);
+  const errors fixed = errors_while_coasting(0.0);
+  std::printf("coasting ray: fused error mean %.3f m, worst %.3f m (fixed sigma: %.3f m, %.3f m)\n", honest.mean,
+              honest.worst, fixed.mean, fixed.worst);
+  EXPECT_LT(honest.mean, 0.85 * fixed.mean);   // measured 0.75 (seeded, deterministic)
+  EXPECT_LT(honest.worst, 0.9 * fixed.worst);  // measured 0.83
 }
 
 // Two talkers, each array's tracker then loses one of them (a sees only s1, b only s2), and new tracks come

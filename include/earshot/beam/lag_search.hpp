@@ -88,6 +88,14 @@ class lag_search {
       }
     for (std::size_t j = 0; j < 4; ++j) out[j] = acc[j];
   }
+  // The energies of members m .. m + count - 1 (count <= 4): four at a time where there are four.
+  void member_energies(const float* rows, std::uint32_t m, std::uint32_t count, float* out) const noexcept {
+    if (count == 4) {
+      member_energies4(rows, m, out);
+      return;
+    }
+    for (std::uint32_t j = 0; j < count; ++j) out[j] = member_energy(rows, m + j);
+  }
   float member_energy(const float* rows, std::uint32_t m) const noexcept {
     const std::uint16_t* idx = index_.data() + static_cast<std::size_t>(m) * num_pairs_;
     const float* fr = frac_.data() + static_cast<std::size_t>(m) * num_pairs_;
