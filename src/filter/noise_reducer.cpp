@@ -2,6 +2,8 @@
 #include "earshot/filter/noise_reducer.hpp"
 
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <cmath>
 
 namespace earshot {
@@ -96,15 +98,21 @@ __attribute__((target_clones("avx2", "default"))) void update_row(const signatur
     const float xr = x[2 * i], xi = x[2 * i + 1], rr = ref[2 * i], ri = -ref[2 * i + 1];
     const float zr = xr * rr - xi * ri, zi = xr * ri + xi * rr;
     const float n2 = zr * zr + zi * zi;
-    // z / |z| where |z|^2 > 0, else z * 0. The 0/1 factor goes on z, not on 1 / |z| (there GCC turns it into a
-    // select and sinks the square root and the division into a branch, which it cannot vectorise): r > 0 is finite,
-    // so (z * 1) * r = z * r and (z * 0) * r = z * 0, signs of zeros included.
-    const float keep = n2 > 0.0f ? 1.0f : 0.0f;
-    const float r = 1.0f / std::sqrt(n2 > 0.0f ? n2 : 1.0f);
-    ur = (zr * keep) * r;
-    ui = (zi * keep) * r;
+    // z / |z| where |z|^2 > 0, else z * 0 (a zero with z's sign), branch-free: with a comparison GCC threads the
+    // |z| = 0 case into a branch and does not vectorise the loop. n2 is +0, positive or +inf (a sum of squares), so
+    // its bits are nonzero exactly where n2 > 0 and nz is their top bit after or-ing them with their negation;
+    // keep masks z's bits to its sign where n2 = 0, which is z * 0, and 1 / |z| takes 1 there instead of 1 / 0.
+    const std::uint32_t bits = std::bit_cast<std::uint32_t>(n2);
+    const std::uint32_t nz = (bits | (0u - bits)) >> 31;
+    const std::uint32_t keep = 0x80000000u | (0u - nz);
+    const float r = 1.0f / std::sqrt(std::bit_cast<float>(bits | ((nz ^ 1u) * 0x3f800000u)));
+    ur = std::bit_cast<float>(std::bit_cast<std::uint32_t>(zr) & keep) * r;
+    ui = std::bit_cast<float>(std::bit_cast<std::uint32_t>(zi) & keep) * r;
   };
+  // ivdep: the rows and the three sums are distinct arrays (without it GCC would need more alias checks than it
+  // versions a loop for, and keeps the loop scalar).
   if (first) {
+#pragma GCC ivdep
     for (std::size_t i = 0; i < bins; ++i) {
       float ur, ui;
       unit(i, ur, ui);
@@ -115,6 +123,7 @@ __attribute__((target_clones("avx2", "default"))) void update_row(const signatur
     }
     return;
   }
+#pragma GCC ivdep
   for (std::size_t i = 0; i < bins; ++i) {
     float ur, ui;
     unit(i, ur, ui);
