@@ -211,9 +211,10 @@ std::vector<fused_source> fuser::step(double t_s, const std::vector<array_observ
       const double r_pred = norm(xp[k] - rays[0].origin);
       e.position = rays[0].origin + r_pred * normalized(e.position - rays[0].origin);
     }
-    // Velocity from the displacement over the last window, only while two or more arrays fix the position: along
-    // a single ray the position is held by the prediction alone, and a velocity learnt from it would run away.
-    if (rays.size() >= 2) {
+    // Velocity (only with constant_velocity, off by default: docs/fuse.md "Prediction") from the displacement over
+    // the last window, only while two or more arrays fix the position: along a single ray the position is held by
+    // the prediction alone, and a velocity learnt from it would run away.
+    if (opt_.constant_velocity && rays.size() >= 2) {
       tr.history.push_back({t_s, e.position});
       while (tr.history.size() > 2 && t_s - tr.history[1].first >= opt_.velocity_window_s)
         tr.history.erase(tr.history.begin());

@@ -219,8 +219,48 @@ TEST(fuse_fuser, a_coasting_tracks_ray_weighs_less_as_it_coasts) {
   const errors fixed = errors_while_coasting(0.0);
   std::printf("coasting ray: fused error mean %.3f m, worst %.3f m (fixed sigma: %.3f m, %.3f m)\n", honest.mean,
               honest.worst, fixed.mean, fixed.worst);
-  EXPECT_LT(honest.mean, 0.85 * fixed.mean);   // measured 0.75 (seeded, deterministic)
-  EXPECT_LT(honest.worst, 0.9 * fixed.worst);  // measured 0.83
+  EXPECT_LT(honest.mean, 0.85 * fixed.mean);   // measured 0.67 (seeded, deterministic; 0.75 with the velocity)
+  EXPECT_LT(honest.worst, 0.9 * fixed.worst);  // measured 0.72 (0.83 with the velocity)
+}
+
+// A standing talker 4.6 m from array a (direction noise 4 degrees) and 2 m from b (1 degree): the fixes wander
+// along b's ray with a's noise, and a velocity learnt from that wander (constant_velocity) carries the source along
+// b's ray once a falls silent (the last second, b alone). The default prediction (the last position) keeps it.
+TEST(fuse_fuser, a_standing_talker_seen_by_one_array_does_not_drift_along_its_ray) {
+  const vec3 s{6.0, 3.0, 1.5};
+  struct errors {
+    double both, alone;
+  };
+  auto run = [&](bool constant_velocity) {
+    world w;
+    fuser_options opt;
+    opt.constant_velocity = constant_velocity;
+    fuser f(opt);
+    double both = 0.0, alone = 0.0;
+    int nb = 0, na = 0;
+    for (int k = 0; k < 100; ++k) {
+      const double t = 0.05 * k;
+      std::vector<array_observations> frames;
+      w.noise_deg = 4.0;
+      if (t < 4.0) frames.push_back({"a", t, {w.see(w.a, s, 1)}});
+      w.noise_deg = 1.0;
+      frames.push_back({"b", t, {w.see(w.b, s, 2)}});
+      const auto out = f.step(t, frames, 2);
+      if (k < 2) continue;
+      EXPECT_EQ(out.size(), 1u) << "t " << t;
+      if (out.size() != 1) continue;
+      (t < 4.0 ? both : alone) += norm(out[0].position - s);
+      ++(t < 4.0 ? nb : na);
+    }
+    return errors{both / std::max(1, nb), alone / std::max(1, na)};
+  };
+  const errors held = run(false), moving = run(true);
+  std::printf("standing talker: fused error mean %.3f m with both arrays, %.3f m with b alone (constant velocity: "
+              "%.3f m, %.3f m)\n",
+              held.both, held.alone, moving.both, moving.alone);
+  EXPECT_LT(held.alone, 0.15);                // measured 0.116 (seeded, deterministic); with the velocity 0.192
+  EXPECT_LT(held.alone, 0.8 * moving.alone);  // measured 0.60
+  EXPECT_LT(held.both, 0.1);                  // measured 0.081 (with the velocity 0.083)
 }
 
 // Two talkers, each array's tracker then loses one of them (a sees only s1, b only s2), and new tracks come

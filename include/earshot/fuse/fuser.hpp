@@ -13,8 +13,8 @@
 //     are paired across arrays by the smallest total residual of their triangulation and of the distances it
 //     implies against the arrays' own (exhaustive for a few tracks), and a pair within the gate starts a new
 //     fused source.
-//   - Position: the weighted least squares of the rays and of the source's predicted position (constant velocity
-//     from its displacement over the last second, its covariance grown with time), so a source seen by one array only
+//   - Position: the weighted least squares of the rays and of the source's predicted position (its last position,
+//     its covariance grown with time; optionally a constant velocity), so a source seen by one array only
 //     (the other missing) goes on from the prediction along that array's ray, its sigma growing, and takes the other
 //     array's ray again when it returns.
 //   - A fused source is reported once it was updated in confirm_steps steps and while it is updated; it is removed
@@ -68,6 +68,11 @@ struct fuser_options {
   /// of two different sources' rays) that two talkers and two arrays always also make.
   double birth_range_sigma_log = 0.5;
   double process_noise_m2_per_s = 0.05;  ///< growth of a source's position variance per second, per axis
+  /// Predict with a velocity learnt from the fixes' displacement over velocity_window_s. Off: the prediction is
+  /// the last position (a random walk with process_noise_m2_per_s). The fixes' wander along the worst-conditioned
+  /// axis (0.2-0.5 m) over 1 s makes velocities of 0.3-0.5 m/s that a standing talker does not have, and they
+  /// carry a source seen by one array along its ray (docs/fuse.md "Prediction").
+  bool constant_velocity = false;
   double max_speed_m_s = 2.5;            ///< velocity estimates are clamped to this
   double velocity_window_s = 1.0;        ///< velocity = displacement of the position over this time (s)
   double drop_after_s = 1.0;             ///< a source not updated this long is removed
