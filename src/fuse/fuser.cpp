@@ -197,7 +197,13 @@ std::vector<fused_source> fuser::step(double t_s, const std::vector<array_observ
     if (assigned[k].empty()) continue;
     track& tr = tracks_[k];
     std::vector<bearing> rays;
-    for (std::size_t i : assigned[k]) rays.push_back(obs[i].b);
+    // A coasting track (activity < 0.5) is its array tracker's prediction, not a measurement: beside a track that
+    // measures the source now it only repeats what the source's own prediction already holds, and counted every
+    // step it pulls the source along its drift (docs/fuse.md "Coasting tracks"). It stays a member either way.
+    const bool any_active = std::any_of(assigned[k].begin(), assigned[k].end(),
+                                        [&](std::size_t i) { return obs[i].o->activity >= 0.5; });
+    for (std::size_t i : assigned[k])
+      if (opt_.coasting_rays_beside_active || !any_active || obs[i].o->activity >= 0.5) rays.push_back(obs[i].b);
     // One ray: the distance along it comes from the prediction, not from the array's own (biased) distance.
     if (rays.size() == 1) rays[0].sigma_range_m = inf;
     mat3 inv;

@@ -379,9 +379,9 @@ TEST(fuse, replay_of_two_talkers_in_a_room_is_fused_in_metres) {
   std::printf("replayed fusion: median %.3f m, p90 %.3f m, detection %.3f, id switches %d\n",
               ev["median_m"].get<double>(), ev["p90_m"].get<double>(), ev["detection_share"].get<double>(),
               ev["id_switches"].get<int>());
-  // Measured 0.205 m, 0.488 m, 0.976 (docs/ACCURACY.md "Several arrays fused"); bounds about 10 % above.
-  EXPECT_LE(ev["median_m"].get<double>(), 0.23);
-  EXPECT_LE(ev["p90_m"].get<double>(), 0.54);
+  // Measured 0.195 m, 0.460 m, 0.976 (docs/ACCURACY.md "Several arrays fused"); bounds about 10 % above.
+  EXPECT_LE(ev["median_m"].get<double>(), 0.215);
+  EXPECT_LE(ev["p90_m"].get<double>(), 0.51);
   EXPECT_GE(ev["detection_share"].get<double>(), 0.95);
   EXPECT_EQ(ev["id_switches"].get<int>(), 0);
 

@@ -180,19 +180,22 @@ TEST(fuse_fuser, a_missing_array_is_bridged_and_rejoins) {
 
 // A coasting track (activity low) is the array tracker's prediction: its direction drifts from the source as
 // the time since its last active frame grows (here 12 degrees per second, for 1.5 s, at 4.8 m from array a).
-// Its uncertainty grows with that time, so the fused position follows the active array and the prediction, and
-// stays nearer the source than when a coasting ray keeps a fixed sigma (which the keep gate drops only late).
+// Its uncertainty grows with that time, so (when it counts beside the active array b: coasting_rays_beside_active)
+// the fused position follows the active array and the prediction, and stays nearer the source than when a coasting
+// ray keeps a fixed sigma (which the keep gate drops only late). By default a coasting ray beside an active one
+// does not count in the position at all, which is nearer still.
 TEST(fuse_fuser, a_coasting_tracks_ray_weighs_less_as_it_coasts) {
   const vec3 s{5.5, 4.2, 1.5};
   struct errors {
     double mean, worst;
   };
-  auto errors_while_coasting = [&](double coast_deg_per_s) {
+  auto errors_while_coasting = [&](double coast_deg_per_s, bool beside_active) {
     double worst = 0.0;
     world w;
     w.noise_deg = 1.0;
     fuser_options opt;
     opt.coast_sigma_deg_per_s = coast_deg_per_s;
+    opt.coasting_rays_beside_active = beside_active;
     fuser f(opt);
     double sum = 0.0;
     int n = 0;
@@ -215,12 +218,17 @@ TEST(fuse_fuser, a_coasting_tracks_ray_weighs_less_as_it_coasts) {
     EXPECT_GT(n, 25);
     return errors{sum / std::max(1, n), worst};
   };
-  const errors honest = errors_while_coasting(fuser_options{}.coast_sigma_deg_per_s);
-  const errors fixed = errors_while_coasting(0.0);
-  std::printf("coasting ray: fused error mean %.3f m, worst %.3f m (fixed sigma: %.3f m, %.3f m)\n", honest.mean,
-              honest.worst, fixed.mean, fixed.worst);
+  const double rate = fuser_options{}.coast_sigma_deg_per_s;
+  const errors honest = errors_while_coasting(rate, true);
+  const errors fixed = errors_while_coasting(0.0, true);
+  const errors dropped = errors_while_coasting(rate, false);
+  std::printf("coasting ray: fused error mean %.3f m, worst %.3f m (fixed sigma: %.3f m, %.3f m; not counted beside "
+              "the active ray: %.3f m, %.3f m)\n",
+              honest.mean, honest.worst, fixed.mean, fixed.worst, dropped.mean, dropped.worst);
   EXPECT_LT(honest.mean, 0.85 * fixed.mean);   // measured 0.67 (seeded, deterministic; 0.75 with the velocity)
   EXPECT_LT(honest.worst, 0.9 * fixed.worst);  // measured 0.72 (0.83 with the velocity)
+  EXPECT_LT(dropped.mean, 0.8 * honest.mean);  // measured 0.69 (0.062 m vs 0.090 m)
+  EXPECT_LT(dropped.worst, 0.6 * honest.worst);  // measured 0.42 (0.078 m vs 0.187 m)
 }
 
 // A standing talker 4.6 m from array a (direction noise 4 degrees) and 2 m from b (1 degree): the fixes wander

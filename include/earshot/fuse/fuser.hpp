@@ -56,6 +56,9 @@ struct fuser_options {
   /// Growth of a track's direction uncertainty per second since its last frame with activity >= 0.5 (a coasting
   /// track is the array tracker's prediction; docs/fuse.md "Coasting tracks").
   double coast_sigma_deg_per_s = 10.0;
+  /// Whether a coasting track's ray (activity < 0.5) counts in the position when another array's track of the same
+  /// source is active; off: it then only keeps its membership (docs/fuse.md "Coasting tracks").
+  bool coasting_rays_beside_active = false;
   /// The arrays' own distance, sigma = max(range_sigma_min_m, this x range): weak on purpose, since a single
   /// array's distance is biased in reverberation (shorter); it only keeps one ray's position finite along it.
   double range_sigma_fraction = 1.0;
