@@ -197,7 +197,13 @@ std::vector<fused_source> fuser::step(double t_s, const std::vector<array_observ
     if (assigned[k].empty()) continue;
     track& tr = tracks_[k];
     std::vector<bearing> rays;
-    for (std::size_t i : assigned[k]) rays.push_back(obs[i].b);
+    // A coasting track (activity < 0.5) is its array tracker's prediction, not a measurement: beside a track that
+    // measures the source now it only repeats what the source's own prediction already holds, and counted every
+    // step it pulls the source along its drift (docs/fuse.md "Coasting tracks"). It stays a member either way.
+    const bool any_active = std::any_of(assigned[k].begin(), assigned[k].end(),
+                                        [&](std::size_t i) { return obs[i].o->activity >= 0.5; });
+    for (std::size_t i : assigned[k])
+      if (opt_.coasting_rays_beside_active || !any_active || obs[i].o->activity >= 0.5) rays.push_back(obs[i].b);
     // One ray: the distance along it comes from the prediction, not from the array's own (biased) distance.
     if (rays.size() == 1) rays[0].sigma_range_m = inf;
     mat3 inv;
@@ -211,9 +217,10 @@ std::vector<fused_source> fuser::step(double t_s, const std::vector<array_observ
       const double r_pred = norm(xp[k] - rays[0].origin);
       e.position = rays[0].origin + r_pred * normalized(e.position - rays[0].origin);
     }
-    // Velocity from the displacement over the last window, only while two or more arrays fix the position: along
-    // a single ray the position is held by the prediction alone, and a velocity learnt from it would run away.
-    if (rays.size() >= 2) {
+    // Velocity (only with constant_velocity, off by default: docs/fuse.md "Prediction") from the displacement over
+    // the last window, only while two or more arrays fix the position: along a single ray the position is held by
+    // the prediction alone, and a velocity learnt from it would run away.
+    if (opt_.constant_velocity && rays.size() >= 2) {
       tr.history.push_back({t_s, e.position});
       while (tr.history.size() > 2 && t_s - tr.history[1].first >= opt_.velocity_window_s)
         tr.history.erase(tr.history.begin());

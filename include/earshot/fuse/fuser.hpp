@@ -13,8 +13,8 @@
 //     are paired across arrays by the smallest total residual of their triangulation and of the distances it
 //     implies against the arrays' own (exhaustive for a few tracks), and a pair within the gate starts a new
 //     fused source.
-//   - Position: the weighted least squares of the rays and of the source's predicted position (constant velocity
-//     from its displacement over the last second, its covariance grown with time), so a source seen by one array only
+//   - Position: the weighted least squares of the rays and of the source's predicted position (its last position,
+//     its covariance grown with time; optionally a constant velocity), so a source seen by one array only
 //     (the other missing) goes on from the prediction along that array's ray, its sigma growing, and takes the other
 //     array's ray again when it returns.
 //   - A fused source is reported once it was updated in confirm_steps steps and while it is updated; it is removed
@@ -56,6 +56,9 @@ struct fuser_options {
   /// Growth of a track's direction uncertainty per second since its last frame with activity >= 0.5 (a coasting
   /// track is the array tracker's prediction; docs/fuse.md "Coasting tracks").
   double coast_sigma_deg_per_s = 10.0;
+  /// Whether a coasting track's ray (activity < 0.5) counts in the position when another array's track of the same
+  /// source is active; off: it then only keeps its membership (docs/fuse.md "Coasting tracks").
+  bool coasting_rays_beside_active = false;
   /// The arrays' own distance, sigma = max(range_sigma_min_m, this x range): weak on purpose, since a single
   /// array's distance is biased in reverberation (shorter); it only keeps one ray's position finite along it.
   double range_sigma_fraction = 1.0;
@@ -68,6 +71,11 @@ struct fuser_options {
   /// of two different sources' rays) that two talkers and two arrays always also make.
   double birth_range_sigma_log = 0.5;
   double process_noise_m2_per_s = 0.05;  ///< growth of a source's position variance per second, per axis
+  /// Predict with a velocity learnt from the fixes' displacement over velocity_window_s. Off: the prediction is
+  /// the last position (a random walk with process_noise_m2_per_s). The fixes' wander along the worst-conditioned
+  /// axis (0.2-0.5 m) over 1 s makes velocities of 0.3-0.5 m/s that a standing talker does not have, and they
+  /// carry a source seen by one array along its ray (docs/fuse.md "Prediction").
+  bool constant_velocity = false;
   double max_speed_m_s = 2.5;            ///< velocity estimates are clamped to this
   double velocity_window_s = 1.0;        ///< velocity = displacement of the position over this time (s)
   double drop_after_s = 1.0;             ///< a source not updated this long is removed
