@@ -504,15 +504,19 @@ void separator::synthesise(slot_state& st, int j, std::int64_t sub_first) noexce
   std::fill(st.acc.begin() + (ns_ - hs_), st.acc.end(), 0.0f);
 }
 
+namespace {
+double hop_power(const float* x, int n) noexcept {
+  double p = 0;
+  for (int i = 0; i < n; ++i) p += static_cast<double>(x[i]) * x[i];
+  return p / std::max(n, 1);
+}
+}  // namespace
+
 void separator::level(slot_state& st, float* hop, int n) noexcept {
   if (!opt_.agc) return;
-  double p = 0;
+  const double p = hop_power(hop, n);
   float peak = 0;
-  for (int i = 0; i < n; ++i) {
-    p += static_cast<double>(hop[i]) * hop[i];
-    peak = std::max(peak, std::abs(hop[i]));
-  }
-  p /= std::max(n, 1);
+  for (int i = 0; i < n; ++i) peak = std::max(peak, std::abs(hop[i]));
   if (p > 1e-14 && (st.agc_hops == 0 || p > 1e-3 * st.agc_level)) {
     const double a = std::max(1.0 / static_cast<double>(st.agc_hops + 1), n / (fs_ * opt_.agc_s));
     st.agc_level += a * (p - st.agc_level);
@@ -556,7 +560,35 @@ void separator::run_frame(slot_state& st, const cfloat* frame, const float* pres
     learn(st, sub, presence, true);
     synthesise(st, j, frame_first + off_ + static_cast<std::int64_t>(j) * hs_);
   }
-  level(st, st.out.data() + st.count - hop_, hop_);
+}
+
+void separator::start_level(slot_state& st) noexcept {
+  // A new track's first output (the pre-roll and its first frame) at one gain, from the level of its loudest hops
+  // (those within 10 dB of the loudest): the pre-roll is mostly the quiet before the talker's onset, and a level
+  // learnt from it would lift that noise to the talker's level.
+  if (!opt_.agc || st.count <= 0) return;
+  const int hops = std::max(1, st.count / hop_);
+  double loudest = 0;
+  for (int h = 0; h < hops; ++h) loudest = std::max(loudest, hop_power(st.out.data() + h * hop_, hop_));
+  double sum = 0;
+  int counted = 0;
+  for (int h = 0; h < hops; ++h) {
+    const double p = hop_power(st.out.data() + h * hop_, hop_);
+    if (p >= 0.1 * loudest) {
+      sum += p;
+      ++counted;
+    }
+  }
+  if (loudest <= 1e-14) return;
+  st.agc_level = sum / counted;
+  st.agc_hops = counted;
+  float peak = 0;
+  for (int i = 0; i < st.count; ++i) peak = std::max(peak, std::abs(st.out[static_cast<std::size_t>(i)]));
+  float g = std::min(static_cast<float>(opt_.target_rms / std::sqrt(st.agc_level)), 1e4f);
+  if (peak * g > 0.97f) g = 0.97f / peak;
+  for (int i = 0; i < st.count; ++i)
+    st.out[static_cast<std::size_t>(i)] = std::clamp(st.out[static_cast<std::size_t>(i)] * g, -0.99f, 0.99f);
+  st.agc_gain = g;
 }
 
 void separator::process(const spectra& x, const track_set& tracks, std::int64_t first_sample) noexcept {
@@ -659,6 +691,7 @@ void separator::process(const spectra& x, const track_set& tracks, std::int64_t 
     steer(st, t.position.position);
     for (int age = ring_count_ - 1; age >= 0; --age)
       run_frame(st, ring_frame(age), ring_presence(age), first_sample - static_cast<std::int64_t>(age) * hop_);
+    start_level(st);
     out_[static_cast<std::size_t>(s)] = {st.id, st.next_sample, st.out.data(), st.count, true, false};
   }
 }

@@ -151,6 +151,9 @@ void report_and_check(const char* label, const separate_options& o, double min_g
       EXPECT_GE(gain, min_gain_db) << c.name << " talker " << i + 1;
       EXPECT_LE(r.t0_s[i], r.onset_s[i]) << c.name << " talker " << i + 1 << ": the stream starts after the onset";
       EXPECT_GE(r.onset_db[i], -25.0) << c.name << " talker " << i + 1 << ": the first 100 ms are missing";
+      // The quiet before the onset stays quiet: measured 11.6-35.2 dB with the new track's first output at one gain
+      // from its loudest hops; 6-17 dB when the level was learnt from the pre-roll's noise first (lifting it).
+      EXPECT_GE(r.onset_rise_db[i], 10.0) << c.name << " talker " << i + 1 << ": the noise before the onset lifted";
       sum += gain;
       ++count;
     }

@@ -48,7 +48,11 @@
 // Pre-roll: the last preroll_s of spectra are kept (a ring), and a track's stream starts that far before the frame
 // in which the track was confirmed, so the words said during the confirmation delay are kept.
 // Level: a slow automatic gain (time constant agc_s, on the hops whose level is within 30 dB of the running
-// level) brings each stream to target_rms, with a peak limit at 0.97; the gain moves linearly over each hop.
+// level) brings each stream to target_rms, with a peak limit at 0.97; the gain moves linearly over each hop. A new
+// track's first output (the pre-roll and its first frame) has one gain, from the mean level of its hops within 10
+// dB of the loudest: the pre-roll is mostly the quiet before the onset, and a level learnt from it first lifted that
+// noise to within 12 dB of the talker (measured, docs/ACCURACY.md "Separated streams": the recogniser next to the
+// fan 80 -> 100 %, the two-talker scenes 58 % either way).
 // Output: after process(), each slot (up to max_tracks) holds the samples of this frame for one track: H samples,
 // (the pre-roll and H) when the track has just started, the last frame's tail when it has just ended.
 // All memory is allocated in the constructor; process() is noexcept and allocation-free (real-time safe).
@@ -152,6 +156,7 @@ class separator {
   void synthesise(slot_state& st, int j, std::int64_t sub_first) noexcept;
   void run_frame(slot_state& st, const cfloat* frame, const float* presence, std::int64_t frame_first) noexcept;
   void level(slot_state& st, float* hop, int n) noexcept;
+  void start_level(slot_state& st) noexcept;  // a new track's first output, at one gain
   const cfloat* ring_frame(int age) const noexcept;  // age 0: this frame
   const float* ring_presence(int age) const noexcept;
 
