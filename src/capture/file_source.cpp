@@ -257,7 +257,13 @@ frame_source::status file_source::next(audio_frame& out) {
     const auto got_values = static_cast<std::size_t>(got) * ch;
     sanitize_samples(m.raw.data(), got_values, counters_);
     if (!m.converter) {
-      m.ready.insert(m.ready.end(), m.raw.begin(), m.raw.begin() + static_cast<std::ptrdiff_t>(got_values));
+      // `ready` is empty here (refill runs only when it is used up): the chunk becomes it without a copy.
+      if (m.ready.empty()) {
+        m.raw.resize(got_values);
+        m.ready.swap(m.raw);
+      } else {
+        m.ready.insert(m.ready.end(), m.raw.begin(), m.raw.begin() + static_cast<std::ptrdiff_t>(got_values));
+      }
       return;
     }
     m.pending.insert(m.pending.end(), m.raw.begin(), m.raw.begin() + static_cast<std::ptrdiff_t>(got_values));
@@ -278,8 +284,10 @@ frame_source::status file_source::next(audio_frame& out) {
     }
     const std::size_t n = std::min(m.framer.needed(), m.ready_frames());
     float* const* dst = m.framer.write_pointers();
-    for (std::size_t c = 0; c < ch; ++c)
-      for (std::size_t i = 0; i < n; ++i) dst[c][i] = m.ready[(m.ready_pos + i) * ch + c];
+    // Frame by frame, so that `ready` is read in order; each channel's samples land where they did.
+    const float* src = m.ready.data() + m.ready_pos * ch;
+    for (std::size_t i = 0; i < n; ++i, src += ch)
+      for (std::size_t c = 0; c < ch; ++c) dst[c][i] = src[c];
     m.framer.commit(n, m.position, 0);
     m.position += static_cast<std::int64_t>(n);
     m.ready_pos += n;
