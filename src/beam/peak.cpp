@@ -85,20 +85,32 @@ refined_peak peak_refiner::refine(const srp_beamformer& beam, std::size_t peak_i
       const vec3 helper = std::abs(dir.z) < 0.9 ? vec3{0, 0, 1} : vec3{1, 0, 0};
       const vec3 u = normalized(cross(dir, helper)), v = cross(dir, u);
       const double h = deg_to_rad(step);
-      vec3 best_dir = dir;
+      // The patch's 24 energies first (evaluated together), then taken in the same order as one at a time.
+      vec3 dirs[24], points[24];
+      float e[24];
+      int n = 0;
       for (int a = -2; a <= 2; ++a)
         for (int b = -2; b <= 2; ++b) {
           if (a == 0 && b == 0) continue;
-          const vec3 d = normalized(dir + (a * h) * u + (b * h) * v);
-          const float e = beam.energy_at(r * d);
-          if (e > best) best = e, best_dir = d;
+          dirs[n] = normalized(dir + (a * h) * u + (b * h) * v);
+          points[n] = r * dirs[n];
+          ++n;
         }
+      beam.energies_at(points, n, e);
+      vec3 best_dir = dir;
+      for (int k = 0; k < n; ++k)
+        if (e[k] > best) best = e[k], best_dir = dirs[k];
       dir = best_dir;
     }
     // Distance along the refined direction.
-    for (double cand : radii_) {
-      const float e = beam.energy_at(cand * dir);
-      if (e > best) best = e, r = cand;
+    for (std::size_t c0 = 0; c0 < radii_.size(); c0 += 24) {
+      const int n = static_cast<int>(std::min<std::size_t>(24, radii_.size() - c0));
+      vec3 points[24];
+      float e[24];
+      for (int k = 0; k < n; ++k) points[k] = radii_[c0 + static_cast<std::size_t>(k)] * dir;
+      beam.energies_at(points, n, e);
+      for (int k = 0; k < n; ++k)
+        if (e[k] > best) best = e[k], r = radii_[c0 + static_cast<std::size_t>(k)];
     }
   }
   // Between the candidate distances: the vertex of the parabola in u = 1/r through three energies about the

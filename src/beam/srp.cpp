@@ -453,6 +453,28 @@ float srp_frequency::energy_at(vec3 point) const noexcept {
   return scale_ > 0 ? static_cast<float>(acc / scale_) : 0.0f;
 }
 
+void srp_frequency::energies_at(const vec3* points, int n, float* out) const noexcept {
+  // Four points at a time: four independent sums (one alone waits on each float add's latency), each over the
+  // pairs in the same order with the same operations as energy_at, so every value is energy_at's.
+  int i = 0;
+  for (; i + 4 <= n; i += 4) {
+    double d[4][delay_model::max_mics];
+    for (int k = 0; k < 4; ++k) delays_.delays(points[i + k], d[k]);
+    float acc[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+    for (int q = 0; q < num_pairs_; ++q) {
+      const float* u = current_ + static_cast<std::size_t>(q) * row_;
+      for (int k = 0; k < 4; ++k) {
+        const double pos = lag_position(d[k], q);
+        const int i0 = clamped_index(pos, row_ - 2);
+        const float f = static_cast<float>(std::clamp(pos - i0, 0.0, 1.0));
+        acc[k] += u[i0] + f * (u[i0 + 1] - u[i0]);
+      }
+    }
+    for (int k = 0; k < 4; ++k) out[i + k] = scale_ > 0 ? static_cast<float>(acc[k] / scale_) : 0.0f;
+  }
+  for (; i < n; ++i) out[i] = energy_at(points[i]);
+}
+
 float srp_frequency::correlation_at(std::size_t q, float tau) const noexcept {
   const double pos = (tau + max_lag_) * up_;
   const int i0 = clamped_index(pos, row_ - 2);

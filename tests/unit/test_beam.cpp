@@ -111,6 +111,18 @@ TEST(tdoa, the_table_and_the_per_frame_code_share_one_delay_model) {
   b.process(sp, m);
   for (std::size_t p : {idx, std::size_t{5}, g.num_points() - 1})
     EXPECT_NEAR(b.energy_at(g.points()[p]), m.values[p], 1e-5f);
+  // energies_at (four at a time, for the refinement's patches) gives energy_at's values bit for bit, also off the
+  // grid and for a count that is not a multiple of four.
+  std::vector<vec3> pts;
+  for (std::size_t p = 0; p < 27; ++p) pts.push_back((0.9 + 0.01 * static_cast<double>(p)) * g.points()[(p * 97) % g.num_points()]);
+  std::vector<float> e(pts.size(), -1.0f);
+  b.energies_at(pts.data(), static_cast<int>(pts.size()), e.data());
+  float largest = 0.0f;
+  for (std::size_t p = 0; p < pts.size(); ++p) {
+    EXPECT_EQ(e[p], b.energy_at(pts[p])) << p;
+    largest = std::max(largest, e[p]);
+  }
+  EXPECT_GT(largest, 0.0f);
 }
 
 TEST(noise_cross_spectra, learns_where_noise_only_and_removes_a_steady_cross_spectrum) {

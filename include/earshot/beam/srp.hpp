@@ -76,6 +76,10 @@ class srp_beamformer {
   virtual ~srp_beamformer() = default;
   virtual void process(const spectra& in, energy_map& out) noexcept = 0;
   virtual float energy_at(vec3 point) const noexcept = 0;
+  /// energy_at of each of n points, into out[n] (the same values); the frequency domain evaluates four at a time.
+  virtual void energies_at(const vec3* points, int n, float* out) const noexcept {
+    for (int i = 0; i < n; ++i) out[i] = energy_at(points[i]);
+  }
   /// Removes a found source's contribution from the frame last processed (ref. [6]: the cross-correlation of
   /// every pair is zeroed within +-width_samples of that source's TDOA), so that a later search finds the next
   /// source and not a sidelobe of this one. With noise reduction (SNR weights), the frequency domain first
@@ -105,6 +109,7 @@ class srp_frequency final : public srp_beamformer {
   srp_frequency(const settings& s, const tdoa_table& tdoa);
   void process(const spectra& in, energy_map& out) noexcept override;
   float energy_at(vec3 point) const noexcept override;
+  void energies_at(const vec3* points, int n, float* out) const noexcept override;
   bool suppress(vec3 point, float width_samples) noexcept override;
   void recompute(energy_map& out) noexcept override;
   bool searches() const noexcept override { return true; }
