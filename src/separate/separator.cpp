@@ -19,6 +19,8 @@ struct separator::slot_state {
   std::vector<float> clean;      // nk: previous sub-frame's |G y|^2 (decision-directed SNR)
   std::vector<float> share;      // nk: the track's share of the bin among the tracks' directions
   std::vector<float> tail;       // nk: |y|^2 held and decaying as the room's reverberation does
+  std::vector<float> dgain;      // nk: the beam's power gain for a diffuse field, w^H Gamma w
+  std::vector<float> fit;        // nk: the fitted direct share of the beam's power
   std::vector<float> fine_p;     // fq x fnb: the beam's power in the short frames of the shares' STFT
   std::vector<float> fine_tail;  // fnb: ... held and decaying (the tail at that resolution)
   std::vector<float> fine_s;     // fnb: the shares of one short frame
@@ -242,6 +244,8 @@ separator::separator(const settings& s, const separate_options& o)
     st->clean.assign(static_cast<std::size_t>(nk_), 0.0f);
     st->share.assign(static_cast<std::size_t>(nk_), 1.0f);
     st->tail.assign(static_cast<std::size_t>(nk_), 0.0f);
+    st->dgain.assign(static_cast<std::size_t>(nk_), 1.0f);
+    st->fit.assign(static_cast<std::size_t>(nk_), 1.0f);
     st->fine_p.assign(static_cast<std::size_t>(fq_) * static_cast<std::size_t>(fnb_), 0.0f);
     st->fine_tail.assign(static_cast<std::size_t>(fnb_), 0.0f);
     st->fine_s.assign(static_cast<std::size_t>(fnb_), 0.0f);
@@ -264,6 +268,11 @@ separator::separator(const settings& s, const separate_options& o)
             static_cast<float>(x < 1e-9 ? 1.0 : std::sin(x) / x);
       }
   solve_.assign(static_cast<std::size_t>(m_), cfloat{});
+  if (opt_.diffuse_fit_s > 0) {
+    fit_rate_ = static_cast<float>(std::min(1.0, hs_ / (fs_ * opt_.diffuse_fit_s)));
+    fit_r_.assign(static_cast<std::size_t>(nk_) * mm, cfloat{});
+    replay_r_.assign(static_cast<std::size_t>(nk_) * mm, cfloat{});
+  }
 }
 
 separator::~separator() = default;
@@ -361,6 +370,11 @@ void separator::weights(slot_state& st) noexcept {
     } else {
       for (int i = 0; i < m_; ++i) w[i] = d[i] * inv_m;
     }
+    const float* gd = diffuse_.data() + static_cast<std::size_t>(k) * mm;
+    cfloat g{};
+    for (int i = 0; i < m_; ++i)
+      for (int j = 0; j < m_; ++j) g += std::conj(w[i]) * gd[i * m_ + j] * w[j];
+    st.dgain[static_cast<std::size_t>(k)] = std::max(g.real(), 1e-6f);
   }
 }
 
@@ -453,6 +467,80 @@ void separator::fine_shares() noexcept {
       for (int k = 0; k < nk_; ++k) a->share[static_cast<std::size_t>(k)] /= a->fine_den[static_cast<std::size_t>(k)];
 }
 
+void separator::fit_psd(const cfloat* rs) noexcept {
+  // Per bin: the short-time cross-spectra R fitted (least squares, Frobenius norm) by every track's direct path
+  // phi_t d_t d_t^H plus a diffuse field phi_d Gamma; each beam's direct share = its own track's phi_t |w^H d_t|^2
+  // over that plus the others' phi_b |w^H d_b|^2 and phi_d w^H Gamma w (what of each the beam passes).
+  const auto mm = static_cast<std::size_t>(m_) * m_;
+  constexpr int cap = max_tracks + 1;
+  slot_state* used[max_tracks];
+  int nu = 0;
+  for (auto& sp : slots_)
+    if (sp->used) used[nu++] = sp.get();
+  const int nv = nu + 1;
+  for (int k = 0; k < nk_; ++k) {
+    const auto kk = static_cast<std::size_t>(k);
+    const cfloat* r = rs + kk * mm;
+    const float* gam = diffuse_.data() + kk * mm;
+    float a[cap][cap + 1];
+    for (int i = 0; i < nu; ++i) {
+      const cfloat* di = used[i]->d.data() + kk * m_;
+      for (int j = 0; j < nu; ++j) {
+        const cfloat* dj = used[j]->d.data() + kk * m_;
+        cfloat s{};
+        for (int e = 0; e < m_; ++e) s += std::conj(di[e]) * dj[e];
+        a[i][j] = std::norm(s);
+      }
+      cfloat g{}, b{};
+      for (int e = 0; e < m_; ++e)
+        for (int f = 0; f < m_; ++f) {
+          g += std::conj(di[e]) * gam[e * m_ + f] * di[f];
+          b += std::conj(di[e]) * r[e * m_ + f] * di[f];
+        }
+      a[i][nu] = a[nu][i] = g.real();
+      a[i][nv] = b.real();
+    }
+    float gg = 0, gb = 0;
+    for (std::size_t e = 0; e < mm; ++e) {
+      gg += gam[e] * gam[e];
+      gb += gam[e] * r[e].real();
+    }
+    a[nu][nu] = gg;
+    a[nu][nv] = gb;
+    float tr = 0;
+    for (int i = 0; i < nv; ++i) tr += a[i][i];
+    for (int i = 0; i < nv; ++i) a[i][i] += 1e-3f * tr / nv;
+    for (int c = 0; c < nv; ++c) {  // Gaussian elimination (symmetric positive definite: no pivoting)
+      for (int i = c + 1; i < nv; ++i) {
+        const float f = a[i][c] / a[c][c];
+        for (int j = c; j <= nv; ++j) a[i][j] -= f * a[c][j];
+      }
+    }
+    float phi[cap];
+    for (int i = nv - 1; i >= 0; --i) {
+      float s = a[i][nv];
+      for (int j = i + 1; j < nv; ++j) s -= a[i][j] * phi[j];
+      phi[i] = s / a[i][i];
+    }
+    for (int i = 0; i < nv; ++i) phi[i] = std::max(phi[i], 0.0f);
+    for (int i = 0; i < nu; ++i) {
+      const cfloat* w = used[i]->w.data() + kk * m_;
+      float others = phi[nu] * used[i]->dgain[kk];
+      float own = 0;
+      for (int j = 0; j < nu; ++j) {
+        const cfloat* dj = used[j]->d.data() + kk * m_;
+        cfloat s{};
+        for (int e = 0; e < m_; ++e) s += std::conj(w[e]) * dj[e];
+        if (j == i)
+          own = phi[j] * std::norm(s);
+        else
+          others += phi[j] * std::norm(s);
+      }
+      used[i]->fit[kk] = own / (own + others + 1e-30f);
+    }
+  }
+}
+
 void separator::post(slot_state& st, int j, bool alone) noexcept {
   const auto mm = static_cast<std::size_t>(m_) * m_;
   const auto base = static_cast<std::size_t>(j) * nk_;
@@ -468,6 +556,7 @@ void separator::post(slot_state& st, int j, bool alone) noexcept {
         g = xi / (1.0f + xi);
       }
       if (!alone) g *= st.share[kk];
+      if (fit_rate_ > 0) g *= st.fit[kk];
       g = std::max(opt_.min_gain, g);
     }
     st.gain[base + kk] = g;
@@ -556,6 +645,12 @@ void separator::run_frame(slot_state& st, const cfloat* frame, const float* pres
   for (int j = 0; j < q_; ++j) {
     const cfloat* sub = frame + static_cast<std::size_t>(j) * sub_size;
     beam(st, sub, j);
+    if (fit_rate_ > 0) {
+      for (int k = 0; k < nk_; ++k)
+        average_outer(replay_r_.data() + static_cast<std::size_t>(k) * m_ * m_, sub + k, static_cast<std::size_t>(nk_),
+                      m_, fit_rate_);
+      fit_psd(replay_r_.data());
+    }
     post(st, j, true);
     learn(st, sub, presence, true);
     synthesise(st, j, frame_first + off_ + static_cast<std::int64_t>(j) * hs_);
@@ -611,6 +706,7 @@ void separator::process(const spectra& x, const track_set& tracks, std::int64_t 
     const cfloat* sub = f + static_cast<std::size_t>(j) * sub_size;
     for (int k = 0; k < nk_; ++k) {
       average_outer(mix_r_.data() + k * mm, sub + k, static_cast<std::size_t>(nk_), m_, rate_);
+      if (fit_rate_ > 0) average_outer(fit_r_.data() + k * mm, sub + k, static_cast<std::size_t>(nk_), m_, fit_rate_);
       if (pr[k] < 1.0f)
         average_outer(noise_r_.data() + k * mm, sub + k, static_cast<std::size_t>(nk_), m_, rate_ * (1.0f - pr[k]));
     }
@@ -653,6 +749,7 @@ void separator::process(const spectra& x, const track_set& tracks, std::int64_t 
       fine_shares();
     else if (!alone)
       dominance(sub, j);
+    if (fit_rate_ > 0) fit_psd(fit_r_.data());
     for (auto& sp : slots_)
       if (sp->used) post(*sp, j, alone);
     for (auto& sp : slots_)
@@ -689,6 +786,8 @@ void separator::process(const spectra& x, const track_set& tracks, std::int64_t 
     st.agc_gain = 1.0f;
     st.agc_hops = 0;
     steer(st, t.position.position);
+    std::fill(st.fit.begin(), st.fit.end(), 1.0f);
+    std::fill(replay_r_.begin(), replay_r_.end(), cfloat{});
     for (int age = ring_count_ - 1; age >= 0; --age)
       run_frame(st, ring_frame(age), ring_presence(age), first_sample - static_cast<std::int64_t>(age) * hop_);
     start_level(st);

@@ -35,6 +35,36 @@ double angle_between_deg(double a, double b) {
   return d > 180.0 ? 360.0 - d : d;
 }
 
+// Frame f (n samples, m channels) of interleaved x from sample first.
+void deinterleave(const std::vector<float>& x, std::size_t first, audio_frame& f) {
+  const int m = f.num_channels, n = f.num_samples;
+  for (int ch = 0; ch < m; ++ch)
+    for (int j = 0; j < n; ++j) f.channel(ch)[j] = x[(first + static_cast<std::size_t>(j)) * m + ch];
+}
+
+// The pipeline on frame fi of the mix.
+void feed(pipeline& p, const std::vector<float>& mix, std::int64_t fi, int hop, audio_frame& frame, frame_result& res) {
+  const auto first = static_cast<std::size_t>(fi * hop);
+  deinterleave(mix, first, frame);
+  frame.index = fi;
+  frame.first_sample = static_cast<std::int64_t>(first);
+  p.process(frame, res);
+}
+
+// The slot of the track within 20 degrees of azimuth az (the one held before, when held is not 0), or -1.
+int talker_slot(const separator& sep, const track_set& tracks, double az, std::int64_t held) {
+  for (int sl = 0; sl < sep.num_slots(); ++sl) {
+    const separated_stream& st = sep.stream(sl);
+    if (st.id == 0 || st.ended) continue;
+    for (int t = 0; t < tracks.count; ++t) {
+      const track& tr = tracks.items[static_cast<std::size_t>(t)];
+      if (tr.id == st.id && angle_between_deg(tr.position.azimuth_deg, az) < 20.0 && (held == 0 || held == st.id))
+        return sl;
+    }
+  }
+  return -1;
+}
+
 sir_result measure(const settings& s, const room_case& c, const separate_options& o) {
   const sim::scene sc = sim::scene_from_tree(config::parse_text(room_scene(c), c.name), c.name);
   const sim::rendering r = sim::render(sc, s, true);
@@ -55,16 +85,9 @@ sir_result measure(const settings& s, const room_case& c, const separate_options
   std::int64_t held_id[2] = {0, 0};
   sir_result out;
   for (int i = 0; i < 2; ++i) out.onset_s[i] = r.truth["sources"][static_cast<std::size_t>(i)]["active"][0][0];
-  auto deinterleave = [&](const std::vector<float>& x, std::size_t first, audio_frame& f) {
-    for (int ch = 0; ch < m; ++ch)
-      for (int j = 0; j < n; ++j) f.channel(ch)[j] = x[(first + static_cast<std::size_t>(j)) * m + ch];
-  };
   for (std::int64_t fi = 0; static_cast<std::size_t>(fi * hop + n) <= total; ++fi) {
     const auto first = static_cast<std::size_t>(fi * hop);
-    deinterleave(r.interleaved, first, frame);
-    frame.index = fi;
-    frame.first_sample = static_cast<std::int64_t>(first);
-    p.process(frame, res);
+    feed(p, r.interleaved, fi, hop, frame, res);
     sep.process(p.last_spectra(), res.tracks, frame.first_sample);
     for (int i = 0; i < 2; ++i) {
       deinterleave(r.images[static_cast<std::size_t>(i)].second, first, img_frame);
@@ -72,17 +95,7 @@ sir_result measure(const settings& s, const room_case& c, const separate_options
     }
     for (int src = 0; src < 2; ++src) {
       const double az = c.talkers[static_cast<std::size_t>(src)].azimuth_deg;
-      int slot = -1;
-      for (int sl = 0; sl < sep.num_slots() && slot < 0; ++sl) {
-        const separated_stream& st = sep.stream(sl);
-        if (st.id == 0 || st.ended) continue;
-        for (int t = 0; t < res.tracks.count; ++t) {
-          const track& tr = res.tracks.items[static_cast<std::size_t>(t)];
-          if (tr.id == st.id && angle_between_deg(tr.position.azimuth_deg, az) < 20.0 &&
-              (held_id[src] == 0 || held_id[src] == st.id))
-            slot = sl;
-        }
-      }
+      const int slot = talker_slot(sep, res.tracks, az, held_id[src]);
       if (slot < 0) continue;
       const separated_stream& st = sep.stream(slot);
       if (held_id[src] == 0) {
@@ -164,30 +177,31 @@ void report_and_check(const char* label, const separate_options& o, double min_g
   EXPECT_GE(sum / count, min_mean_gain_db);
 }
 
-// Measured 6.5-17.2 dB per talker, 11.0 dB on average (docs/ACCURACY.md "Separated streams"): the issue's
-// target of 12 dB is reached by 4 of the 12 talkers, not on average; the bounds guard the measured level.
-TEST(Separate, TwoTalkersSirMvdr) { report_and_check("mvdr+postfilter", separate_options{}, 5.5, 10.0); }
+// Measured 8.8-18.6 dB per talker, 13.9 dB on average with the diffuse fit in the post-filter (6.5-17.2, 11.0
+// without it; docs/ACCURACY.md "Separated streams"): the issue's target of 12 dB is reached on average, by 8 of the
+// 12 talkers; the bounds guard the target and the measured level.
+TEST(Separate, TwoTalkersSirMvdr) { report_and_check("mvdr+postfilter", separate_options{}, 7.5, 12.0); }
 
 // The separator's own, shorter STFT (2048 samples every 800, three per pipeline hop; off by default): measured
-// 6.5-18.4 dB per talker, 11.6 dB on average, with the default post-filter (12.1 dB with a sharper share,
-// dominance_power 4, and a floor of 0.03), but the recogniser understands its streams less often (25 %, and 17 %
-// with the sharper share, against 58 % on the pipeline's frames; docs/ACCURACY.md "Separated streams"). This guards the
-// option's analysis and synthesis (separator::analyse, shadow): its SIR must stay above the pipeline-frame default's.
+// 6.5-18.4 dB per talker, 11.6 dB on average before the diffuse fit (14.4 dB with it), but the recogniser
+// understands its streams less often (25 % against 58 % on the pipeline's frames; docs/ACCURACY.md "Separated
+// streams"). This guards the option's analysis and synthesis (separator::analyse, shadow): its SIR must stay within
+// 0.5 dB of the pipeline-frame default's 13.9 dB (it was above it with and without the fit).
 TEST(Separate, TwoTalkersSirShortStft) {
   separate_options o;
   o.stft_s = 0.043;
-  report_and_check("mvdr+postfilter, own STFT", o, 5.5, 11.3);
+  report_and_check("mvdr+postfilter, own STFT", o, 7.5, 13.4);
 }
 
 // The shares from a finer STFT averaged back to the frames (share_stft_s 0.043; off by default): measured 6.4-18.0
-// dB per talker, 11.2 dB on average (the recogniser: one talker more on the two-talker scenes, one fewer next to the
-// fan; docs/ACCURACY.md "Separated streams"). This guards the option's analysis (separator::fine_shares): its mean
-// must stay within 0.5 dB of the default's measured 11.0 dB (a fault in the short frames' windows or bins would
-// lose more: the plain mean of 512-sample shares already gives 9.7 dB).
+// dB per talker, 11.2 dB on average before the diffuse fit, 14.2 dB with it (the recogniser: one talker more on the
+// two-talker scenes, one fewer next to the fan, before the fit; docs/ACCURACY.md "Separated streams"). This guards
+// the option's analysis (separator::fine_shares): its mean must stay within 0.5 dB of the default's measured 13.9 dB
+// (a fault in the short frames' windows or bins would lose more: the plain mean of 512-sample shares lost 1.3 dB).
 TEST(Separate, TwoTalkersSirFinerShares) {
   separate_options o;
   o.share_stft_s = 0.043;
-  report_and_check("mvdr+postfilter, finer shares", o, 5.5, 10.5);
+  report_and_check("mvdr+postfilter, finer shares", o, 7.5, 13.4);
 }
 
 TEST(Separate, TwoTalkersSirDelayAndSum) {
@@ -219,6 +233,150 @@ TEST(Separate, WithoutPrerollTheOnsetIsLost) {
     }
   }
   EXPECT_GE(late, total / 2);
+}
+
+}  // namespace
+}  // namespace earshot::test
+
+namespace earshot::test {
+namespace {
+
+// Where the interference left in each stream comes from (docs/ACCURACY.md "Separated streams"): per band, the other
+// talker's direct path (its image rendered again with reflection order 0) and its reflections (the rest of its
+// image), through the default stream (weights and post-filter) and through the MVDR alone, against the best
+// microphone. Measured: the reflections are 89 % of what is left in the stream (86 % before the diffuse fit; the
+// direct path is 17-28 dB below the talker); the post-filter gains 5.4-9.0 dB over the MVDR alone in every band.
+TEST(Separate, InterferenceBreakdown) {
+  const settings s = config("roman.conf");
+  const double edges[] = {80, 250, 500, 1000, 2000, 4000, 8000.1};
+  constexpr int nb = 6;
+  // [path: 0 stream, 1 mvdr alone, 2 best-mic-sum] [component: 0 own, 1 other direct, 2 other reflections] [band]
+  double tot[3][3][nb] = {};
+  for (const auto& c : two_talker_cases()) {
+    const sim::scene sc = sim::scene_from_tree(config::parse_text(room_scene(c), c.name), c.name);
+    sim::scene sd = sc;
+    sd.room.max_order = 0;
+    const sim::rendering r = sim::render(sc, s, true);
+    const sim::rendering rd = sim::render(sd, s, true);
+    const int m = s.num_channels, n = s.frame_samples, hop = s.hop_samples;
+    const std::size_t total = r.interleaved.size() / static_cast<std::size_t>(m);
+    pipeline p(s);
+    separate_options o0;
+    o0.post_filter = false;
+    separator sep(s), sep0(s, o0);
+    stft img_stft(m, n);
+    // images: 0 own(src0) 1 src1 full; per talker compute direct/reflection split of the other
+    std::vector<float> refl[2];
+    for (int i = 0; i < 2; ++i) {
+      refl[i] = r.images[static_cast<std::size_t>(i)].second;
+      const auto& dv = rd.images[static_cast<std::size_t>(i)].second;
+      for (std::size_t j = 0; j < refl[i].size(); ++j) refl[i][j] -= dv[j];
+    }
+    spectra sp(m, n / 2 + 1);
+    audio_frame frame(m, n), img_frame(m, n);
+    frame_result res;
+    const int nk = sep.num_band_bins(), k0 = sep.first_bin();
+    std::vector<int> band(static_cast<std::size_t>(nk));
+    for (int k = 0; k < nk; ++k) {
+      const double f = (k0 + k) * s.sample_rate_hz / n;
+      int b = 0;
+      while (b < nb - 1 && f >= edges[b + 1]) ++b;
+      band[static_cast<std::size_t>(k)] = b;
+    }
+    std::vector<cfloat> y(static_cast<std::size_t>(sep.shadow_size())), xs(static_cast<std::size_t>(m * nk));
+    double e[2][3][3][nb] = {};  // [src][path][comp][band]
+    double emic[2][16][3][nb] = {};
+    std::int64_t held[2] = {0, 0};
+    for (std::int64_t fi = 0; static_cast<std::size_t>(fi * hop + n) <= total; ++fi) {
+      const auto first = static_cast<std::size_t>(fi * hop);
+      feed(p, r.interleaved, fi, hop, frame, res);
+      sep.process(p.last_spectra(), res.tracks, frame.first_sample);
+      sep0.process(p.last_spectra(), res.tracks, frame.first_sample);
+      for (int src = 0; src < 2; ++src) {
+        const double az = c.talkers[static_cast<std::size_t>(src)].azimuth_deg;
+        const int slot = talker_slot(sep, res.tracks, az, held[src]);
+        if (slot < 0 || sep0.stream(slot).id != sep.stream(slot).id) continue;
+        held[src] = sep.stream(slot).id;
+        const int other = 1 - src;
+        const std::vector<float>* comp[3] = {&r.images[static_cast<std::size_t>(src)].second,
+                                             &rd.images[static_cast<std::size_t>(other)].second, &refl[other]};
+        for (int ci = 0; ci < 3; ++ci) {
+          deinterleave(*comp[ci], first, img_frame);
+          img_stft.process(img_frame, sp);
+          sep.shadow(slot, sp, y.data());
+          for (int k = 0; k < nk; ++k)
+            e[src][0][ci][band[static_cast<std::size_t>(k)]] += std::norm(y[static_cast<std::size_t>(k)]);
+          sep0.shadow(slot, sp, y.data());
+          for (int k = 0; k < nk; ++k)
+            e[src][1][ci][band[static_cast<std::size_t>(k)]] += std::norm(y[static_cast<std::size_t>(k)]);
+          sep.analyse(sp, xs.data());
+          for (int ch = 0; ch < m; ++ch)
+            for (int k = 0; k < nk; ++k)
+              emic[src][ch][ci][band[static_cast<std::size_t>(k)]] +=
+                  std::norm(xs[static_cast<std::size_t>(ch * nk + k)]);
+        }
+      }
+    }
+    for (int src = 0; src < 2; ++src) {
+      // best mic over the whole band (as the SIR test)
+      int best = 0;
+      double bsir = -1e9;
+      for (int ch = 0; ch < m; ++ch) {
+        double a = 0, b = 0;
+        for (int bb = 0; bb < nb; ++bb) {
+          a += emic[src][ch][0][bb];
+          b += emic[src][ch][1][bb] + emic[src][ch][2][bb];
+        }
+        if (10 * std::log10(a / b) > bsir) {
+          bsir = 10 * std::log10(a / b);
+          best = ch;
+        }
+      }
+      double so = 0, io = 0;
+      for (int bb = 0; bb < nb; ++bb) {
+        so += e[src][0][0][bb];
+        io += e[src][0][1][bb] + e[src][0][2][bb];
+      }
+      std::printf("%s talker %d: best mic %.1f dB, stream %.1f dB, improvement %.1f\n", c.name.c_str(), src + 1, bsir,
+                  10 * std::log10(so / io), 10 * std::log10(so / io) - bsir);
+      for (int pth = 0; pth < 2; ++pth) {
+        // normalise so the talker's own energy in the stream equals that at the best mic (per scene, whole band)
+        double own = 0, ownm = 0;
+        for (int bb = 0; bb < nb; ++bb) {
+          own += e[src][pth][0][bb];
+          ownm += emic[src][best][0][bb];
+        }
+        for (int ci = 0; ci < 3; ++ci)
+          for (int bb = 0; bb < nb; ++bb) tot[pth][ci][bb] += e[src][pth][ci][bb] * ownm / own;
+      }
+      for (int ci = 0; ci < 3; ++ci)
+        for (int bb = 0; bb < nb; ++bb) tot[2][ci][bb] += emic[src][best][ci][bb];
+    }
+  }
+  const char* names[3] = {"stream", "mvdr alone", "best mic"};
+  for (int pth = 0; pth < 3; ++pth) {
+    double all = 0;
+    for (int bb = 0; bb < nb; ++bb) all += tot[pth][1][bb] + tot[pth][2][bb];
+    std::printf("%s (12 talkers pooled; own energy scaled to the best mic's):\n", names[pth]);
+    for (int bb = 0; bb < nb; ++bb)
+      std::printf(
+          "  %5.0f-%5.0f Hz: own %6.1f dB, SIR %5.1f dB (direct %5.1f, refl %5.1f); interference share %4.1f %% "
+          "(direct %4.1f %%, refl %4.1f %%)\n",
+          edges[bb], edges[bb + 1], 10 * std::log10(tot[pth][0][bb]),
+          10 * std::log10(tot[pth][0][bb] / (tot[pth][1][bb] + tot[pth][2][bb])),
+          10 * std::log10(tot[pth][0][bb] / tot[pth][1][bb]), 10 * std::log10(tot[pth][0][bb] / tot[pth][2][bb]),
+          100 * (tot[pth][1][bb] + tot[pth][2][bb]) / all, 100 * tot[pth][1][bb] / all, 100 * tot[pth][2][bb] / all);
+  }
+  double direct = 0, all = 0;
+  for (int bb = 0; bb < nb; ++bb) {
+    direct += tot[0][1][bb];
+    all += tot[0][1][bb] + tot[0][2][bb];
+    // The post-filter raises the SIR of the MVDR alone in every band (measured by 5.4-9.0 dB).
+    EXPECT_GT(tot[0][0][bb] / (tot[0][1][bb] + tot[0][2][bb]), 1.5 * tot[1][0][bb] / (tot[1][1][bb] + tot[1][2][bb]))
+        << "band from " << edges[bb] << " Hz";
+  }
+  // The other talker's direct path is nulled: most of what is left is its reverberation (measured 11 % direct).
+  EXPECT_LT(direct / all, 0.3);
 }
 
 }  // namespace

@@ -132,7 +132,8 @@ TEST(Recognise, TwoTalkersAtOnce) {
   }
   print("two talkers at once", r);
   EXPECT_GE(r.dry.percent(), 80.0) << "the recogniser itself";
-  // Measured (docs/ACCURACY.md "Separated streams"): dry 83-92 %, image 58 %, one mic 0 %, separated 58 %.
+  // Measured (docs/ACCURACY.md "Separated streams"): dry 83-92 %, image 50-58 %, one mic 0 %, separated 67 % with
+  // the diffuse fit in the post-filter (twice, 2026-12-21; 50-58 % without it).
   EXPECT_GE(r.separated.percent(), r.mic.percent() + 30.0);
   EXPECT_GE(r.separated.percent(), r.image.percent() - 25.0);
   if (!HasFailure()) std::filesystem::remove_all(dir);
@@ -154,7 +155,8 @@ TEST(Recognise, TalkerNextToFan) {
     if (HasFatalFailure()) return;
   }
   print("one talker, fan 5 dB below", r);
-  // Measured: dry 80-100 %, image 40-60 %, one mic 0-20 %, separated 40-80 %.
+  // Measured: dry 80-100 %, image 40-60 %, one mic 0-20 %, separated 60 % with the diffuse fit (twice, 2026-12-21;
+  // the image 40 % in both runs), 100 % without it (twice, the images 40-60 %), 40-80 % before the start level.
   EXPECT_GE(r.separated.percent(), r.mic.percent() + 10.0);
   EXPECT_GE(r.separated.percent(), r.image.percent() - 20.0);
   if (!HasFailure()) std::filesystem::remove_all(dir);

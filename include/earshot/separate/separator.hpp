@@ -28,9 +28,17 @@
 //   frames of 2048 every 1200 in the middle of each frame, from each beam's output brought back to samples) and
 //   averaged back to the frame's bins, each short frame's share weighted by the track's own power in it; the gains
 //   and the synthesis stay the pipeline's. Measured (docs/ACCURACY.md "Separated streams"): 11.0 -> 11.2 dB mean
-//   SIR improvement; the recogniser 50 -> 58 % on the two-talker scenes but 80 -> 60 % next to the fan. G_n = xi / (1 + xi) is a Wiener gain against the stationary
-//   noise through the beam, w^H N w (N: the noise's cross-spectra, learnt where presence is 0), with the
-//   decision-directed a-priori SNR xi (Ephraim & Malah). With one track, s_t = 1.
+//   SIR improvement; the recogniser 50 -> 58 % on the two-talker scenes but 80 -> 60 % next to the fan. G_n = xi / (1 +
+//   xi) is a Wiener gain against the stationary noise through the beam, w^H N w (N: the noise's cross-spectra, learnt
+//   where presence is 0), with the decision-directed a-priori SNR xi (Ephraim & Malah). With one track, s_t = 1.
+//   With diffuse_fit_s > 0 (the default), G is further multiplied by the beam's fitted direct share f_t: the
+//   mixture's short-time cross-spectra S (a recursive average with time constant diffuse_fit_s) are fitted, per bin
+//   and in least squares (Frobenius norm), by sum_b phi_b d_b d_b^H + phi_d Gamma (every track's direct path and a
+//   diffuse field, PSDs clipped at 0), and f_t = phi_t |w^H d_t|^2 / (sum_b phi_b |w^H d_b|^2 + phi_d w^H Gamma w):
+//   what of the beam's power the track's own direct path makes. The reverberation (the other talker's, and the
+//   track's own) is what it removes; measured (docs/ACCURACY.md "Separated streams"), 86-88 % of the interference
+//   left in a stream was the other talker's reflections. A new track's pre-roll is fitted from its own replayed
+//   cross-spectra.
 // Synthesis: inverse FFT of G y, times the synthesis window g(n) = h(n) / sum_j h(n + j H)^2 (h the analysis
 // Hann window, H the hop; the least-squares inverse of the STFT: unmodified spectra come back exactly, for any
 // hop up to the frame length), overlap-added. Steering moves are cross-faded by the overlap of the frames.
@@ -95,8 +103,13 @@ struct separate_options {
   /// Measured (docs/ACCURACY.md "Separated streams"): 0.043 raises the SIR by 0.2 dB, the recogniser gains a
   /// talker on the two-talker scenes and loses one next to the fan, so it is off.
   double share_stft_s = 0.0;
-  float null_weight = 10.0f;     ///< MVDR: the other tracks' direct paths in the model, x the mixture's power
-  float diffuse_weight = 1.0f;   ///< MVDR: a diffuse field in the model, x the mixture's power
+  float null_weight = 10.0f;    ///< MVDR: the other tracks' direct paths in the model, x the mixture's power
+  float diffuse_weight = 1.0f;  ///< MVDR: a diffuse field in the model, x the mixture's power
+  /// Post-filter: the time constant of the short-time cross-spectra fitted by the tracks' direct paths and a
+  /// diffuse field (the reverberation), whose fitted direct share of each beam's power multiplies the gain; 0: off.
+  /// Measured (docs/ACCURACY.md "Separated streams"): 11.0 -> 13.9 dB mean SIR improvement; the recogniser 58 -> 67 %
+  /// on the two-talker scenes (the images 58 %), 100 -> 60 % next to the fan (the images 40 %).
+  double diffuse_fit_s = 0.1;
   bool agc = true;
   float target_rms = 0.025f;  ///< -32 dBFS: pocketsphinx measured best at -29 to -34 dBFS, clipping at -19
   double agc_s = 3.0;
@@ -150,13 +163,14 @@ class separator {
   void weights(slot_state& st) noexcept;                         // w for every bin
   void beam(slot_state& st, const cfloat* sub, int j) noexcept;  // y of sub-frame j
   void dominance(const cfloat* sub, int j) noexcept;             // every used slot's share of each bin
-  void fine_shares() noexcept;                                   // ... from the shares' shorter STFT
-  void post(slot_state& st, int j, bool alone) noexcept;         // the post-filter's gains of sub-frame j
+  void fit_psd(const cfloat* r) noexcept;  // every used slot's fit (direct share) from cross-spectra r (nk x m x m)
+  void fine_shares() noexcept;             // ... from the shares' shorter STFT
+  void post(slot_state& st, int j, bool alone) noexcept;  // the post-filter's gains of sub-frame j
   void learn(slot_state& st, const cfloat* sub, const float* presence, bool alone) noexcept;
   void synthesise(slot_state& st, int j, std::int64_t sub_first) noexcept;
   void run_frame(slot_state& st, const cfloat* frame, const float* presence, std::int64_t frame_first) noexcept;
   void level(slot_state& st, float* hop, int n) noexcept;
-  void start_level(slot_state& st) noexcept;  // a new track's first output, at one gain
+  void start_level(slot_state& st) noexcept;         // a new track's first output, at one gain
   const cfloat* ring_frame(int age) const noexcept;  // age 0: this frame
   const float* ring_presence(int age) const noexcept;
 
@@ -177,10 +191,13 @@ class separator {
   std::vector<float> ring_p_;                   // (preroll+1) x nk
   mutable std::vector<cfloat> shadow_x_;        // q x m x nk: scratch of shadow()
   int ring_head_ = 0, ring_count_ = 0;
-  std::vector<cfloat> mix_r_;    // nk x m x m: the mixture's running cross-spectra
-  std::vector<cfloat> noise_r_;  // nk x m x m: the stationary noise's (presence 0)
-  float rate_ = 0;               // recursive-average rate per frame
-  float tail_decay_ = 0;         // per-hop power decay of the held tails
+  std::vector<cfloat> mix_r_;     // nk x m x m: the mixture's running cross-spectra
+  std::vector<cfloat> noise_r_;   // nk x m x m: the stationary noise's (presence 0)
+  float rate_ = 0;                // recursive-average rate per frame
+  float tail_decay_ = 0;          // per-hop power decay of the held tails
+  float fit_rate_ = 0;            // the diffuse fit's cross-spectra: recursive-average rate per sub-frame (0: off)
+  std::vector<cfloat> fit_r_;     // nk x m x m: the mixture's short-time cross-spectra (diffuse_fit_s)
+  std::vector<cfloat> replay_r_;  // ... of a new track's pre-roll, replayed
   int fq_ = 0, fns_ = 0, fhs_ = 0, foff_ = 0, fnb_ = 0;  // the shares' STFT: frames per hop, frame, hop, offset, bins
   float fine_decay_ = 0;                                 // ... the tails' decay per its hop
   std::vector<float> fine_win_;                          // fq x fns: its window over the pipeline's (and 1/n)
