@@ -22,16 +22,8 @@ peak_result find_peak(const energy_map& map) noexcept {
 }
 
 peak_refiner::peak_refiner(const settings& s, const sphere_grid& grid) : grid_(grid) {
-  // The resolution floor in 1/r: a wavefront of curvature u = 1/r bends the path across an aperture D by about
-  // D^2 u / 8 against a plane wave, so a delay resolution of tdoa_resolution_samples limits u to
-  // 8 c dt / D^2, whatever the frame's SNR.
-  const std::vector<vec3> mics = s.mics_array_frame();
-  double aperture = 0;
-  for (std::size_t i = 0; i < mics.size(); ++i)
-    for (std::size_t j = i + 1; j < mics.size(); ++j) aperture = std::max(aperture, norm(mics[i] - mics[j]));
-  inverse_floor_ =
-      aperture > 0 ? 8.0 * s.speed_of_sound_m_s * (tdoa_resolution_samples / s.sample_rate_hz) / (aperture * aperture)
-                   : 0.0;
+  mics_ = s.mics_array_frame();
+  path_resolution_m_ = s.speed_of_sound_m_s * tdoa_resolution_samples / s.sample_rate_hz;
   const auto [lo, hi] = std::minmax_element(grid.radii().begin(), grid.radii().end());
   constexpr int count = 40;
   for (int i = 0; i < count; ++i) radii_.push_back(*lo * std::pow(*hi / *lo, static_cast<double>(i) / (count - 1)));
@@ -42,6 +34,46 @@ peak_refiner::peak_refiner(const settings& s, const sphere_grid& grid) : grid_(g
   step_deg_ = spacing / 4.0;
   u_min_ = 1.0 / *hi;
   u_max_ = 1.0 / *lo;
+}
+
+double peak_refiner::inverse_floor(vec3 p) const noexcept {
+  // Least squares of the microphones' arrival distances |p - m_i| + c t0 in (two tangent angles, u, c t0),
+  // each known to path_resolution_m_ / sqrt(2): the floor is sqrt of the u entry of the inverse normal matrix
+  // times that resolution. d|p - m_i| / dq = n_i . dp / dq with n_i the unit vector from m_i to p, and
+  // dp/du = -dir / u^2, dp/dangle = e / u (the tangent scale does not change the u entry).
+  const double r = norm(p);
+  const double wide = u_max_ - u_min_;
+  if (!(r > 0) || mics_.size() < 4 || !(path_resolution_m_ > 0)) return wide;
+  const vec3 dir = (1.0 / r) * p;
+  const vec3 helper = std::abs(dir.z) < 0.9 ? vec3{0, 0, 1} : vec3{1, 0, 0};
+  const vec3 e1 = normalized(cross(dir, helper)), e2 = cross(dir, e1);
+  double a[4][5] = {};
+  for (const vec3& m : mics_) {
+    const vec3 d = p - m;
+    const double len = norm(d);
+    if (!(len > 0)) return wide;
+    const vec3 n = (1.0 / len) * d;
+    const double row[4] = {r * dot(n, e1), r * dot(n, e2), -r * r * dot(n, dir), 1.0};
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) a[i][j] += row[i] * row[j];
+  }
+  // Solve A x = e_u (Gauss-Jordan, partial pivoting); the floor's variance is x_u times the per-microphone one.
+  a[2][4] = 1.0;
+  for (int c = 0; c < 4; ++c) {
+    int piv = c;
+    for (int k = c + 1; k < 4; ++k)
+      if (std::abs(a[k][c]) > std::abs(a[piv][c])) piv = k;
+    if (!(std::abs(a[piv][c]) > 1e-12 * std::max(std::abs(a[0][0]), std::abs(a[3][3])))) return wide;
+    for (int j = 0; j < 5; ++j) std::swap(a[c][j], a[piv][j]);
+    for (int k = 0; k < 4; ++k) {
+      if (k == c) continue;
+      const double f = a[k][c] / a[c][c];
+      for (int j = c; j < 5; ++j) a[k][j] -= f * a[c][j];
+    }
+  }
+  const double var = a[2][4] / a[2][2];
+  if (!(var > 0) || !std::isfinite(var)) return wide;
+  return std::min(std::sqrt(0.5 * var) * path_resolution_m_, wide);
 }
 
 void peak_refiner::distance_interval(const srp_beamformer& beam, vec3 dir, double r, float floor,
@@ -69,9 +101,14 @@ void peak_refiner::distance_interval(const srp_beamformer& beam, vec3 dir, doubl
     return prev_u;
   };
   const double lo = edge(-1.0), hi = edge(1.0);
-  // At least a quarter of a sample step: the sampling's own resolution.
-  out.inverse_distance_sigma = std::max({0.5 * (hi - lo), 0.25 * step, inverse_floor_});
-  out.distance_sigma_m = std::min(r * r * out.inverse_distance_sigma, 1.0 / u_min_);
+  // At least a quarter of a sample step: the sampling's own resolution. A maximum on the smallest sphere is the
+  // grid's edge, not the energy's maximum: in a room, reflections arriving across the array can pull the
+  // energy towards the near edge with a narrow interval (measured: frames pinned at 0.35 m with sigmas of
+  // 1-2 cm for talkers 2-3 m away), so such a frame says it cannot tell (the grid's whole range of u).
+  const bool at_near_edge = u0 >= u_max_ * (1.0 - 1e-9);
+  out.inverse_distance_sigma =
+      at_near_edge ? u_max_ - u_min_ : std::max({0.5 * (hi - lo), 0.25 * step, inverse_floor(r * dir)});
+  out.distance_sigma_m = distance_sigma_from_inverse(u0, out.inverse_distance_sigma, u_min_, u_max_, r);
 }
 
 refined_peak peak_refiner::refine(const srp_beamformer& beam, std::size_t peak_index,

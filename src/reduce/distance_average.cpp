@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "earshot/beam/peak.hpp"
+
 namespace earshot {
 
 namespace {
@@ -94,13 +96,13 @@ distance_result distance_average::process(double distance_m, double inverse_sigm
   // factor of three), the distance is the interval's near end, 1 / (u + sigma_u): reverberation flattens the
   // wavefront a room's far source shows (its diffuse part is the same from every distance), so an unresolved
   // combination lies farther than the source, and the near end is both the likelier place and the safer one
-  // for a robot (docs/decisions.md "Distance and its uncertainty"). The sigma stays that of the combination (at
-  // its own distance, so it still reaches the far end). Measured on two sets of room scenes (RT60 0.3-0.5 s,
-  // 1-3 m, roman.conf): median estimate error 1.40 -> 0.47 m and 0.46 -> 0.34 m, unchanged at 1 m and in free
-  // field, where the sigma is far below half of u.
-  out.sigma_m = std::min(out.inverse_sigma / (u * u), 1.0 / u_min_);
-  if (out.inverse_sigma > 0.5 * u) u = std::min(u + out.inverse_sigma, u_max_);
-  out.distance_m = 1.0 / u;
+  // for a robot (docs/decisions.md "Distance and its uncertainty"). The sigma reaches from the reported
+  // distance to the interval's far end (distance_sigma_from_inverse, beam/peak.hpp). Measured on two sets of room
+  // scenes (RT60 0.3-0.5 s, 1-3 m, roman.conf): median estimate error 1.40 -> 0.47 m and 0.46 -> 0.34 m,
+  // unchanged at 1 m and in free field, where the sigma is far below half of u.
+  const double reported = out.inverse_sigma > 0.5 * u ? 1.0 / std::min(u + out.inverse_sigma, u_max_) : 1.0 / u;
+  out.sigma_m = distance_sigma_from_inverse(u, out.inverse_sigma, u_min_, u_max_, reported);
+  out.distance_m = reported;
   return out;
 }
 

@@ -6,6 +6,8 @@
 #include <limits>
 #include <numbers>
 
+#include "earshot/beam/peak.hpp"
+
 namespace earshot {
 
 namespace {
@@ -436,7 +438,8 @@ void tracker::estimate(const filter& f, track& out) const noexcept {
     for (std::size_t i = 0; i < static_cast<std::size_t>(n_); ++i)
       var_rho += f.w[i] * (f.rho[i] - rho) * (f.rho[i] - rho);
     out.position = located_point::at(distance * direction(f));
-    out.distance_sigma_m = std::min(distance * distance * std::sqrt(var_rho), r_max_);
+    out.distance_sigma_m =
+        distance_sigma_from_inverse(1.0 / distance, std::sqrt(var_rho), rho_min_, rho_max_, distance);
   }
   out.velocity_m_s = {vx, vy, vz};
   out.activity = f.activity;

@@ -132,3 +132,48 @@ TEST(distance, rooms_within_half_a_metre_at_1_to_3_m_with_honest_sigma) {
 }
 
 }  // namespace earshot::test
+
+namespace earshot::test {
+
+// No confident wrong distance where the array cannot tell (configs/tetra4.conf: four microphones, whose geometry
+// hardly sees the distance in some directions; rooms at 2-3 m). Before the near-edge rule and the geometric
+// resolution floor (beam/peak.cpp), main at 9ea4d60, these scenes measured: free field 0.6 m at azimuth 75, the
+// estimate 0.25 m off with a median sigma of 0.019 m (6 % of frames within 2 sigma), 0.9 m: 0.24 m off, sigma
+// 0.068 m (0 %); rooms at 3 m, 2.64 m off (pinned at the grid's near sphere) with sigmas of 0.03 m (33-38 %);
+// pooled 40 % / 44 % within 1 / 2 sigma. After: every scene 100 % within 2 sigma, pooled 98 % / 100 %
+// (docs/ACCURACY.md). Each scene's estimate must be within 2 sigma in 80 % of its frames, the pooled share within 1
+// sigma at least 68 % (honest, not only wide in the tails) and within 2 sigma at least 95 %.
+TEST(distance, tetrahedron_says_when_it_cannot_tell) {
+  pooled estimate;
+  int seed = 80;
+  struct scene_case {
+    double azimuth, distance, rt60;  // rt60 0: free field
+  };
+  for (const scene_case c : {scene_case{75, 0.6, 0}, scene_case{75, 0.9, 0}, scene_case{110, 2, 0.3},
+                             scene_case{20, 3, 0.3}, scene_case{110, 2, 0.5}, scene_case{20, 3, 0.5}}) {
+    const auto dir = temp_dir("distance-tetra");
+    const std::string room = c.rt60 > 0 ? "  room{ size_x: 6.5 size_y: 5.5 size_z: 3 rt60: " + std::to_string(c.rt60) +
+                                              " array_x: 3 array_y: 2.6 array_z: 1.2 array_yaw_deg: -15 }\n"
+                                        : "";
+    const auto r =
+        simulate_run_eval(dir, source_path("configs/tetra4.conf"), talker(c.azimuth, c.distance, ++seed, room));
+    const auto& e = r["estimate"];
+    const auto& s = e["distance_sigma"];
+    std::printf(
+        "tetra4 RT60 %.1f s, %.1f m az %.0f: estimate %.3f m (sigma %.3f, within 1/2 sigma %.2f/%.2f, n %d);"
+        " detection %.3f\n",
+        c.rt60, c.distance, c.azimuth, e["median_distance_error_m"].get<double>(), s["median_sigma_m"].get<double>(),
+        s["within_1_sigma"].get<double>(), s["within_2_sigma"].get<double>(), e["count"].get<int>(),
+        r["detection_rate"].get<double>());
+    EXPECT_GE(r["detection_rate"].get<double>(), 0.5) << c.rt60 << " s, " << c.distance << " m";
+    EXPECT_GE(e["count"].get<int>(), 30) << c.rt60 << " s, " << c.distance << " m";
+    EXPECT_GE(s["within_2_sigma"].get<double>(), 0.8) << c.rt60 << " s, " << c.distance << " m";
+    estimate.add(s);
+  }
+  std::printf("tetra4, estimate: within 1 sigma %.3f, 2 sigma %.3f of %.0f frames\n", estimate.share_1(),
+              estimate.share_2(), estimate.count);
+  EXPECT_GE(estimate.share_1(), 0.68);
+  EXPECT_GE(estimate.share_2(), 0.95);
+}
+
+}  // namespace earshot::test

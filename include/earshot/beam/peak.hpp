@@ -35,9 +35,25 @@ struct refined_peak {
   /// beamformer's energy along distance is flat when the array sees little wavefront curvature (a far source,
   /// a small aperture, a low SNR), and the interval then reaches the largest sphere. Zero with no noise sigma.
   double inverse_distance_sigma = 0;
-  /// The same in metres: r^2 times inverse_distance_sigma (first order), at most the largest sphere.
+  /// The same in metres: distance_sigma_from_inverse (below). A maximum on the smallest sphere is not a
+  /// maximum (the energy still rises at the grid's near edge, where no source is modelled): its sigma_u is the
+  /// whole grid's range of 1/r, the frame cannot tell.
   double distance_sigma_m = 0;
 };
+
+/// One standard deviation in metres of a distance r reported from u = 1/r measured with sigma_u: the larger of
+/// the distances from r to the ends of the 1-sigma interval [1 / (u + sigma_u), 1 / (u - sigma_u)], both ends
+/// kept within the grid's [1 / u_max, 1 / u_min]. For small sigma_u it is r^2 sigma_u (the first order, a little
+/// more on the far side); for a sigma_u near u it reaches the far end, where r^2 sigma_u would stay small and
+/// confident; and for an r reported at the interval's near end (reduce/distance_average.cpp) it still reaches the
+/// far end. The interval in r is asymmetric; the one number covers its longer side.
+inline double distance_sigma_from_inverse(double u, double sigma_u, double u_min, double u_max,
+                                          double reported_m) noexcept {
+  const double near_u = u + sigma_u < u_max ? u + sigma_u : u_max;
+  const double far_u = u - sigma_u > u_min ? u - sigma_u : u_min;
+  const double to_near = reported_m - 1.0 / near_u, to_far = 1.0 / far_u - reported_m;
+  return to_near > to_far ? to_near : to_far;
+}
 
 class srp_beamformer;
 
@@ -47,8 +63,12 @@ class peak_refiner {
   /// How many noise sigmas of energy below the maximum bound the distance interval (inverse_distance_sigma).
   static constexpr double distance_noise_level = 0.07;
   /// The delay resolution (samples) under which no frame resolves the wavefront's curvature: the lag
-  /// interpolation and the array's calibration; the floor of inverse_distance_sigma is 8 c dt / D^2 (D the
-  /// aperture, the largest distance between two microphones).
+  /// interpolation and the array's calibration. The floor of inverse_distance_sigma is what that resolution
+  /// leaves of u at the frame's position: each microphone's arrival time known to c dt / sqrt(2) (a pair's
+  /// difference to c dt), the source's direction, u and the emission time fitted by least squares, the floor
+  /// the standard deviation of u (its Cramer-Rao bound). For an array spread in 3D it is about 8 c dt / D^2
+  /// (D the aperture); where the geometry hardly sees u (four microphones, some directions of a tetrahedron;
+  /// a planar array towards its plane) it is many times that.
   static constexpr double tdoa_resolution_samples = 0.05;
   /// Points, uniform in 1/r from the largest to the smallest sphere, on which the energy along distance is read.
   static constexpr int distance_samples = 48;
@@ -58,10 +78,13 @@ class peak_refiner {
 
  private:
   const sphere_grid& grid_;
-  std::vector<double> radii_;  // candidate distances
-  double step_deg_;            // first direction step
-  double u_min_, u_max_;       // 1 / the largest and 1 / the smallest sphere
-  double inverse_floor_ = 0;   // the aperture's resolution floor of inverse_distance_sigma (1/m)
+  std::vector<double> radii_;     // candidate distances
+  double step_deg_;               // first direction step
+  double u_min_, u_max_;          // 1 / the largest and 1 / the smallest sphere
+  std::vector<vec3> mics_;        // microphone positions (array frame), for the resolution floor
+  double path_resolution_m_ = 0;  // c * tdoa_resolution_samples / sample rate: a pair's delay resolution (m)
+  // The resolution floor of inverse_distance_sigma (1/m) for a source at p: the array's geometry at p.
+  double inverse_floor(vec3 p) const noexcept;
   // The interval of 1/r about the maximum at distance r along dir whose energy is at least `floor`.
   void distance_interval(const srp_beamformer& beam, vec3 dir, double r, float floor, refined_peak& out) const noexcept;
 };

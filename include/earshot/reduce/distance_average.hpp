@@ -10,8 +10,9 @@
 // less, as under a Student-t error with 3 degrees of freedom (four reweighted means from the weighted median).
 // The variance of the result is overlap / sum(a_i), a_i the final weights (about 1 / v_i), overlap = frame
 // length / hop: overlapping frames share samples, so that many carry the information of about one. Only the active
-// frames count (all, when none of them is active). The distance is 1 / u, its sigma r^2 sigma_u (first order), both
-// capped at the largest sphere. process() is noexcept and allocation-free.
+// frames count (all, when none of them is active). The distance is 1 / u (the interval's near end where
+// sigma_u > u / 2), its sigma the longer side of the 1-sigma interval in r (distance_sigma_from_inverse), both
+// within the grid. process() is noexcept and allocation-free.
 #pragma once
 
 #include <vector>
