@@ -58,8 +58,8 @@
 // (issue 14 item 4): the maximum-likelihood combination in 1/r (reduce/distance_average.hpp) of the distances
 // of the observations the track took (the most probable one in each frame where it was observed, P_j > 0.5)
 // over the last average.n frames, each with its own measured sigma (beam/peak.hpp), and distance_sigma_m from
-// that combination; with no observation in that window, 1 / (weighted mean of the particles' 1/r) and r^2 times
-// their spread in 1/r.
+// that combination; with no observation in that window, 1 / (weighted mean of the particles' 1/r) and their
+// spread in 1/r turned into metres by distance_sigma_from_inverse (beam/peak.hpp).
 //
 // All memory is allocated in the constructor; process() is noexcept and allocation-free (real-time safe). The
 // random numbers come from track_rng seeded with tracker.seed, so a run repeats exactly.
