@@ -6,6 +6,12 @@
 #include <cstdint>
 #include <cmath>
 
+#if defined(__GNUC__) && !defined(__clang__)
+#define EARSHOT_IVDEP _Pragma("GCC ivdep")
+#else
+#define EARSHOT_IVDEP
+#endif
+
 namespace earshot {
 
 namespace {
@@ -110,9 +116,9 @@ __attribute__((target_clones("avx2", "default"))) void update_row(const signatur
     ui = std::bit_cast<float>(std::bit_cast<std::uint32_t>(zi) & keep) * r;
   };
   // ivdep: the rows and the three sums are distinct arrays (without it GCC would need more alias checks than it
-  // versions a loop for, and keeps the loop scalar).
+  // versions a loop for, and keeps the loop scalar). GCC's pragma only: clang (the fuzz build) warns on it.
   if (first) {
-#pragma GCC ivdep
+    EARSHOT_IVDEP
     for (std::size_t i = 0; i < bins; ++i) {
       float ur, ui;
       unit(i, ur, ui);
@@ -123,7 +129,7 @@ __attribute__((target_clones("avx2", "default"))) void update_row(const signatur
     }
     return;
   }
-#pragma GCC ivdep
+  EARSHOT_IVDEP
   for (std::size_t i = 0; i < bins; ++i) {
     float ur, ui;
     unit(i, ur, ui);
