@@ -507,21 +507,18 @@ void separator::fit_psd(const cfloat* rs) noexcept {
     }
     a[nu][nu] = gg;
     a[nu][nv] = gb;
+    // The normal equations are symmetric positive definite: the file's Cholesky solve, regularised by 1e-3 of
+    // the mean diagonal.
+    cfloat sys[cap * cap], rhs[cap], sol[cap], scratch[cap * cap];
     float tr = 0;
-    for (int i = 0; i < nv; ++i) tr += a[i][i];
-    for (int i = 0; i < nv; ++i) a[i][i] += 1e-3f * tr / nv;
-    for (int c = 0; c < nv; ++c) {  // Gaussian elimination (symmetric positive definite: no pivoting)
-      for (int i = c + 1; i < nv; ++i) {
-        const float f = a[i][c] / a[c][c];
-        for (int j = c; j <= nv; ++j) a[i][j] -= f * a[c][j];
-      }
+    for (int i = 0; i < nv; ++i) {
+      tr += a[i][i];
+      rhs[i] = a[i][nv];
+      for (int j = 0; j < nv; ++j) sys[i * nv + j] = a[i][j];
     }
+    solve_hpd(sys, 1e-3f * tr / nv, rhs, sol, scratch, nv);
     float phi[cap];
-    for (int i = nv - 1; i >= 0; --i) {
-      float s = a[i][nv];
-      for (int j = i + 1; j < nv; ++j) s -= a[i][j] * phi[j];
-      phi[i] = s / a[i][i];
-    }
+    for (int i = 0; i < nv; ++i) phi[i] = sol[i].real();
     for (int i = 0; i < nv; ++i) phi[i] = std::max(phi[i], 0.0f);
     for (int i = 0; i < nu; ++i) {
       const cfloat* w = used[i]->w.data() + kk * m_;
