@@ -5,6 +5,7 @@
 #include <bit>
 #include <cstdint>
 #include <cmath>
+#include <type_traits>
 
 #if defined(__GNUC__) && !defined(__clang__)
 #define EARSHOT_IVDEP _Pragma("GCC ivdep")
@@ -41,6 +42,15 @@ constexpr double floor_rise_db_per_s = 4.0;  // the floor (a minimum of the smoo
 constexpr float floor_ratio = 1.5f;          // smoothed power below this times the floor: back near the floor
 
 float coefficient(double tau_s, double hop_s) { return static_cast<float>(std::exp(-hop_s / tau_s)); }
+// c ? a : b by bit masks: GCC turns a select (and std::max, std::min) back into a branch and moves into it what is
+// computed only for one side, which then keeps the loop from vectorising.
+inline float choose(bool c, float a, float b) noexcept {
+  const std::uint32_t m = 0u - static_cast<std::uint32_t>(c);
+  return std::bit_cast<float>((std::bit_cast<std::uint32_t>(a) & m) | (std::bit_cast<std::uint32_t>(b) & ~m));
+}
+// std::max and std::min by the same masks (std::max(a, b) is a < b ? b : a, std::min(a, b) is b < a ? b : a).
+inline float larger(float a, float b) noexcept { return choose(a < b, b, a); }
+inline float smaller(float a, float b) noexcept { return choose(b < a, b, a); }
 int frames_of(double s, double hop_s) { return std::max(1, static_cast<int>(std::lround(s / hop_s))); }
 
 // The loops below are laid out for the compiler's vectoriser (the bins in the inner loop, no branch in it, every
@@ -273,81 +283,104 @@ void noise_reducer::process(spectra& inout) noexcept {
   smooth_in_frequency(power_, smoothed_f_);
   update_signatures(inout);
   const int others = num_channels_ - 1;
-  for (int k = first_; k <= last_; ++k) {
-    const auto i = static_cast<std::size_t>(k - first_);
-    const float p = power_[i], pf = smoothed_f_[i];
+  // Bin by bin, written without branches (each choice a select between values already computed, the first frame's
+  // and the reset's too) and with the bins' arrays distinct (ivdep), so that the loop vectorises: every value is
+  // the same IEEE operations as in the bin-by-bin branches it replaced (the selects discard the others).
+  float* __restrict level = level_.data();
+  int* __restrict since_onset = since_onset_.data();
+  int* __restrict steady = steady_frames_.data();
+  float* __restrict mass = learnt_mass_.data();
+  unsigned char* __restrict fixed_out = fixed_.data();
+  float* __restrict smoothed = smoothed_.data();
+  float* __restrict minimum = minimum_.data();
+  float* __restrict running_min = running_min_.data();
+  float* __restrict mcra_presence = presence_.data();
+  float* __restrict noise_est = noise_.data();
+  float* __restrict floor_est = floor_.data();
+  float* __restrict reverb = reverb_.data();
+  float* __restrict excess = excess_.data();
+  float* __restrict clean = clean_.data();
+  float* __restrict learn_rate = learn_rate_.data();
+  const float* __restrict power = power_.data();
+  const float* __restrict power_f = smoothed_f_.data();
+  const float* __restrict match_own = match_own_.data();
+  const float* __restrict match_learnt = match_learnt_.data();
+  const float* __restrict coherence = learnt_coherence_.data();
+  float* __restrict weight_out = weight + first_;
+  float* __restrict presence_out = presence + first_;
+  const bool reverb_on = reverb_on_, single = others < 1, learning = others >= 1;
+  const float reverb_decay = reverb_decay_;
+  // The reverberant tail and the precedence of the direct sound: what the frames before held above the
+  // stationary noise, decaying by the room's gamma per hop and normalised so that a sound held steady counts as
+  // all tail. A room's reverberation holds most of a sustained sound's power beyond about 1 m (critical distance
+  // about 0.8 m in a 90 m^3 office at RT60 0.5 s), and the frames overlap: only what a bin gains over its own
+  // recent past is taken as direct sound (docs/decisions.md, "The chain" step 2, says what this was measured on).
+  // From the previous frame's excess, before the loop below replaces it.
+  if (reverb_on) {
+    EARSHOT_IVDEP
+    for (std::size_t i = 0; i < bins; ++i) reverb[i] = reverb_decay * reverb[i] + (1.0f - reverb_decay) * excess[i];
+  }
+  // The bin's update, the first frame's and the others' compiled apart, so that no select waits on `first`.
+  auto bin = [&](auto initial_frame, std::size_t i) {
+    constexpr bool first = decltype(initial_frame)::value;
+    const float p = power[i], pf = power_f[i];
     // Fixed in place: the frame's signature is the learnt noise's, or the bin has kept its own for steady_s
     // without an onset. What plays from the first frame on counts as learnt.
-    const bool onset = !first && pf > onset_ratio * level_[i];
-    level_[i] = first ? pf : a_l * level_[i] + (1.0f - a_l) * pf;
-    if (first || !onset) {
-      if (since_onset_[i] < holdoff) ++since_onset_[i];
-    } else {
-      since_onset_[i] = 0;
-    }
-    if (first) {
-      since_onset_[i] = holdoff;
-      steady_frames_[i] = steady_needed;
-      learnt_mass_[i] = min_mass;
-    } else if (onset || match_own_[i] >= match_limit) {
-      steady_frames_[i] = 0;
-    } else if (steady_frames_[i] < steady_needed) {
-      ++steady_frames_[i];
-    }
+    const bool onset = !first & (pf > onset_ratio * level[i]);
+    const float lv = a_l * level[i] + (1.0f - a_l) * pf;
+    level[i] = first ? pf : lv;
+    // The counters by masks (-1 keeps, 0 clears) rather than selects, which GCC turns back into branches.
+    const int since = (since_onset[i] + static_cast<int>(since_onset[i] < holdoff)) & -static_cast<int>(!onset);
+    since_onset[i] = first ? holdoff : since;
+    const bool moved = onset | (match_own[i] >= match_limit);
+    const int st = (steady[i] + static_cast<int>(steady[i] < steady_needed)) & -static_cast<int>(!moved);
+    steady[i] = first ? steady_needed : st;
+    mass[i] = first ? min_mass : mass[i];
     // A match with the learnt signature says "the same place" only where that signature is a place: where it is
     // farther than match_limit from no signature at all (|learnt|^2 >= match_limit). Sensor noise and a diffuse
     // field average to nearly 0 over the noise-only frames, and any frame whose 0.15 s phase is incoherent would
     // match them: two talkers taking a bin in turns, or one talker's reverberant field (measured: 84-97 % of the
     // band bins "fixed" through a two-talker scene, so lambda_n rose into the talkers). Such noise is learnt near
     // the floor instead.
-    const bool place = learnt_coherence_[i] >= match_limit;
-    const bool fixed =
-        others < 1 || steady_frames_[i] >= steady_needed ||
-        (learnt_mass_[i] > 0.0f && place && match_learnt_[i] < match_limit && since_onset_[i] >= holdoff);
-    fixed_[i] = fixed ? 1 : 0;
+    const bool place = coherence[i] >= match_limit;
+    const bool fixed = single | (steady[i] >= steady_needed) |
+                       ((mass[i] > 0.0f) & place & (match_learnt[i] < match_limit) & (since_onset[i] >= holdoff));
+    fixed_out[i] = fixed ? 1 : 0;
     // This frame is weighed against the noise estimated from the frames before it (MCRA's estimate is for the
     // next frame): at an onset the update below already takes in part of the onset.
-    const float noise = first ? p : noise_[i];
-    bool near_floor = true;
-    if (first) {
-      smoothed_[i] = minimum_[i] = running_min_[i] = pf;
-      noise_[i] = p;
-      floor_[i] = pf;
-    } else {
-      smoothed_[i] = a_s * smoothed_[i] + (1.0f - a_s) * pf;
-      minimum_[i] = std::min(minimum_[i], smoothed_[i]);
-      running_min_[i] = std::min(running_min_[i], smoothed_[i]);
-      if (reset) {
-        minimum_[i] = std::min(running_min_[i], smoothed_[i]);
-        running_min_[i] = smoothed_[i];
-      }
-      const float present = smoothed_[i] > presence_ratio * minimum_[i] ? 1.0f : 0.0f;
-      presence_[i] = a_p * presence_[i] + (1.0f - a_p) * present;
-      const float a = a_d + (1.0f - a_d) * presence_[i];
-      // A sound that is not fixed in place is no noise, however long it plays: there the estimate may fall, and
-      // rise only while the bin is back near its floor (what was there before: a fan heard again in a pause).
-      // And lambda_n never sits below the floor (measured: the demo's fan, learnt only in pauses, then stays noise).
-      floor_[i] = std::min(smoothed_[i], floor_[i] * floor_rise);
-      near_floor = smoothed_[i] < floor_ratio * floor_[i];
-      if (fixed || near_floor || p < noise_[i]) noise_[i] = a * noise_[i] + (1.0f - a) * p;
-      noise_[i] = std::max(noise_[i], floor_[i]);
-    }
-    // The reverberant tail and the precedence of the direct sound: what the frames before held above the
-    // stationary noise, decaying by the room's gamma per hop and normalised so that a sound held steady counts as
-    // all tail. A room's reverberation holds most of a sustained sound's power beyond about 1 m (critical distance
-    // about 0.8 m in a 90 m^3 office at RT60 0.5 s), and the frames overlap: only what a bin gains over its own
-    // recent past is taken as direct sound (docs/decisions.md, "The chain" step 2, says what this was measured on).
-    if (reverb_on_) reverb_[i] = reverb_decay_ * reverb_[i] + (1.0f - reverb_decay_) * excess_[i];
+    const float noise = first ? p : noise_est[i];
+    const float sm = a_s * smoothed[i] + (1.0f - a_s) * pf;
+    const float mn = smaller(minimum[i], sm), rm = smaller(running_min[i], sm);
+    // At a reset the minimum becomes min(rm, sm), which is rm (rm = min(running_min, sm) <= sm).
+    const float mn_reset = choose(reset, rm, mn), rm_reset = choose(reset, sm, rm);
+    const float present = sm > presence_ratio * mn_reset ? 1.0f : 0.0f;
+    const float pr = a_p * mcra_presence[i] + (1.0f - a_p) * present;
+    const float a = a_d + (1.0f - a_d) * pr;
+    // A sound that is not fixed in place is no noise, however long it plays: there the estimate may fall, and
+    // rise only while the bin is back near its floor (what was there before: a fan heard again in a pause).
+    // And lambda_n never sits below the floor (measured: the demo's fan, learnt only in pauses, then stays noise).
+    const float fl = smaller(sm, floor_est[i] * floor_rise);
+    const bool near_floor = first | (sm < floor_ratio * fl);
+    const float n0 = noise_est[i];
+    const float follow = a * n0 + (1.0f - a) * p;
+    const float n1 = choose(fixed | near_floor | (p < n0), follow, n0);
+    smoothed[i] = first ? pf : sm;
+    minimum[i] = first ? pf : mn_reset;
+    running_min[i] = first ? pf : rm_reset;
+    mcra_presence[i] = first ? mcra_presence[i] : pr;
+    floor_est[i] = first ? pf : fl;
+    noise_est[i] = first ? p : larger(n1, fl);
+    // (reverb[i] holds this frame's reverberant tail: the loop before this one.)
     // Decision-directed a-priori SNR (Ephraim & Malah): the previous frame's clean-power estimate and this
     // frame's excess over the noise. Taking most of it from the previous frame keeps the weight of a noise-only
     // bin independent of this frame's periodogram, whose excess over its mean is what the noise subtraction
     // leaves behind: a weight that grows with it would turn that zero-mean residual into a vote for the noise.
-    const float total = std::max(noise + reverb_[i], 1e-30f);
-    const float xi = std::max(
-        decision_directed * clean_[i] / total + (1.0f - decision_directed) * std::max(p / total - 1.0f, 0.0f), xi_min);
+    const float total = larger(noise + reverb[i], 1e-30f);
+    const float xi = larger(
+        decision_directed * clean[i] / total + (1.0f - decision_directed) * larger(p / total - 1.0f, 0.0f), xi_min);
     const float w = xi / (1.0f + xi);
-    weight[k] = w;
-    clean_[i] = w * w * p;
+    weight_out[i] = w;
+    clean[i] = w * w * p;
     // Whether the bin holds more than stationary noise, for learning the noise's cross-spectra: a strict, hard
     // decision. MCRA's lambda_n follows a sound that its presence test misses (weak word ends, reverberant tails,
     // a talker's fricatives: measured up to 7 times the noise floor in a two-talker scene), and a soft weight there
@@ -357,16 +390,23 @@ void noise_reducer::process(spectra& inout) noexcept {
     // only near the floor (a talker's gaps and reverberant tails lie above it). That lambda_n cannot rise to a
     // sound not fixed in place keeps such a sound out of it; requiring "fixed" here too left the demo's fan
     // unlearnt in the talker's pauses (measured: flagged active in 87 % of them).
-    const bool noise_only = near_floor && presence_[i] < noise_only_presence && pf < noise_only_ratio * noise;
-    presence[k] = noise_only ? 0.0f : 1.0f;
-    excess_[i] = std::max(p - noise, 0.0f);
+    const bool noise_only = near_floor & (mcra_presence[i] < noise_only_presence) & (pf < noise_only_ratio * noise);
+    presence_out[i] = noise_only ? 0.0f : 1.0f;
+    excess[i] = larger(p - noise, 0.0f);
     // The learnt signature: averaged over the noise-only frames as the noise cross-spectra are (its rate here; each
     // channel's row moves by it after this loop, learn_row).
-    learn_rate_[i] = 0.0f;
-    if (others >= 1) {
-      if (noise_only) learnt_mass_[i] = keep_learnt * learnt_mass_[i] + 1.0f;
-      if (noise_only && !first) learn_rate_[i] = 1.0f / std::max(learnt_mass_[i], min_mass);
-    }
+    const bool learn = learning & noise_only;
+    const float kept = keep_learnt * mass[i] + 1.0f;
+    const float m1 = choose(learn, kept, mass[i]);
+    mass[i] = m1;
+    const float rate = 1.0f / larger(m1, min_mass);
+    learn_rate[i] = choose(learn & !first, rate, 0.0f);
+  };
+  if (first) {
+    for (std::size_t i = 0; i < bins; ++i) bin(std::true_type{}, i);
+  } else {
+    EARSHOT_IVDEP
+    for (std::size_t i = 0; i < bins; ++i) bin(std::false_type{}, i);
   }
   if (others >= 1 && !first) {
     for (int c = 0; c < others; ++c) {
