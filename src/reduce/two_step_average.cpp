@@ -14,7 +14,6 @@ two_step_average::two_step_average(const settings& s, const sphere_grid& grid)
       l_(std::min<int>(s.average_points, static_cast<int>(grid.num_points()))),
       width_(grid.num_points()),
       history_(static_cast<std::size_t>(n_) * width_, 0.0f),
-      snr_(static_cast<std::size_t>(n_), 0.0f),
       sum_(width_, 0.0),
       order_(grid.num_points()),
       best_(grid.num_points()) {}
@@ -26,7 +25,6 @@ two_step_average::two_step_average(const settings& s, const sphere_grid& grid, s
       l_(std::min<int>(s.average_points, static_cast<int>(grid.num_points()))),
       width_(row_values),
       history_(static_cast<std::size_t>(n_) * width_, 0.0f),
-      snr_(static_cast<std::size_t>(n_), 0.0f),
       sum_(width_, 0.0),
       sum_rows_(width_, 0.0f),
       hits_(std::min(grid.num_points(), static_cast<std::size_t>(l_) + 1)),
@@ -34,7 +32,6 @@ two_step_average::two_step_average(const settings& s, const sphere_grid& grid, s
       best_(hits_.size()) {}
 
 bool two_step_average::add(const float* values, float scale, vec3 strongest, const activity_result& act) noexcept {
-  snr_[static_cast<std::size_t>(next_)] = act.active && std::isfinite(act.snr) ? act.snr : 0.0f;
   float* slot = history_.data() + static_cast<std::size_t>(next_) * width_;
   const bool full = window_ == n_;  // then the slot holds the frame that leaves the window
   for (std::size_t p = 0; p < width_; ++p) {
@@ -42,10 +39,8 @@ bool two_step_average::add(const float* values, float scale, vec3 strongest, con
     sum_[p] += static_cast<double>(v) - (full ? slot[p] : 0.0f);
     slot[p] = v;
   }
-  if (act.active)
-    strongest_[static_cast<std::size_t>(active_run_++ % jump_frames)] = strongest;
-  else
-    active_run_ = 0;
+  if (act.active) recent_[static_cast<std::size_t>(active_count_++ % jump_frames)] = {strongest, frames_};
+  ++frames_;
   next_ = (next_ + 1) % n_;
   window_ = std::min(window_ + 1, n_);
   // Once per window, recompute the running sum exactly so float/double round-off cannot drift.
@@ -62,28 +57,64 @@ void two_step_average::recompute_sum() noexcept {
   since_exact_ = 0;
 }
 
-bool two_step_average::jumped(vec3 estimate) const noexcept {
-  if (n_ <= jump_frames || active_run_ < jump_frames) return false;
-  const vec3 newest = strongest_[static_cast<std::size_t>((active_run_ - 1) % jump_frames)];
-  for (const vec3& d : strongest_)
-    if (angle_between_deg(d, newest) > jump_spread_deg || angle_between_deg(d, estimate) <= jump_angle_deg)
-      return false;
-  double recent = 0, window = 0;
-  int window_active = 0;
-  for (int k = 1; k <= window_; ++k) {
-    const float v = snr_[static_cast<std::size_t>((next_ - k + n_) % n_)];
-    if (k <= jump_frames) recent += v;
-    if (v > 0) {
-      window += v;
-      ++window_active;
+std::size_t two_step_average::nearest_point(vec3 direction) const noexcept {
+  std::size_t best = 0;
+  double best_d = std::numeric_limits<double>::infinity();
+  const auto& pts = grid_.points();
+  for (std::size_t p = 0; p < pts.size(); ++p) {
+    const vec3 d = fold_.apply(pts[p]) - direction;
+    const double d2 = dot(d, d);
+    if (d2 < best_d) {
+      best_d = d2;
+      best = p;
     }
   }
-  return window_active == 0 || recent / jump_frames >= jump_snr_ratio * window / window_active;
+  return best;
 }
 
-bool two_step_average::restart_if_jumped(vec3 estimate) noexcept {
-  if (!jumped(estimate)) return false;
-  window_ = jump_frames;
+double two_step_average::frame_energy(const lag_search* search, std::size_t slot, std::size_t p) const noexcept {
+  const float* row = history_.data() + slot * width_;
+  return search != nullptr ? static_cast<double>(search->energy(row, p)) : static_cast<double>(row[p]);
+}
+
+double two_step_average::point_energy(const lag_search* search, std::size_t p, int from, int to) const noexcept {
+  double e = 0;
+  for (int k = from; k < to; ++k) e += frame_energy(search, static_cast<std::size_t>((next_ - k + n_) % n_), p);
+  return to > from ? e / (to - from) : 0.0;
+}
+
+double two_step_average::recent_energy(const lag_search* search, std::size_t p) const noexcept {
+  double e = 0;
+  for (const recent_frame& r : recent_) e += frame_energy(search, static_cast<std::size_t>(r.frame % n_), p);
+  return e / jump_frames;
+}
+
+int two_step_average::jump_span(vec3 estimate, const lag_search* search) const noexcept {
+  if (n_ <= jump_frames || active_count_ < jump_frames) return 0;
+  const recent_frame& newest = recent_[static_cast<std::size_t>((active_count_ - 1) % jump_frames)];
+  const recent_frame& oldest = recent_[static_cast<std::size_t>(active_count_ % jump_frames)];
+  const auto span = static_cast<int>(frames_ - oldest.frame);  // frames from the oldest of them to now
+  if (newest.frame != frames_ - 1 || span > jump_span_frames || span >= window_) return 0;
+  for (const recent_frame& r : recent_)
+    if (angle_between_deg(r.strongest, newest.strongest) > jump_spread_deg ||
+        angle_between_deg(r.strongest, estimate) <= jump_angle_deg)
+      return 0;
+  // Where the source went: louder there in those frames than in the window's frames before them (it was not
+  // sounding there before, as a steady fan heard in a talker's pauses was); where it was (the window's best
+  // point): quieter.
+  const std::size_t to = nearest_point(newest.strongest), from = order_[0];
+  const double to_before = point_energy(search, to, span + 1, window_ + 1);
+  const double from_before = point_energy(search, from, span + 1, window_ + 1);
+  if (recent_energy(search, to) >= jump_new_ratio * std::max(to_before, 0.0) &&
+      recent_energy(search, from) <= from_before)
+    return span;
+  return 0;
+}
+
+bool two_step_average::restart_if_jumped(vec3 estimate, const lag_search* search) noexcept {
+  const int span = jump_span(estimate, search);
+  if (span == 0) return false;
+  window_ = span;
   ++restarts_;
   recompute_sum();
   return true;
@@ -94,7 +125,7 @@ void two_step_average::process(const energy_map& map, vec3 strongest, const acti
   has_estimate = add(map.values.data(), 1.0f, strongest, act);
   if (!has_estimate) return;
   estimate = map_estimate();
-  if (restart_if_jumped(estimate)) estimate = map_estimate();
+  if (restart_if_jumped(estimate, nullptr)) estimate = map_estimate();
 }
 
 vec3 two_step_average::map_estimate() noexcept {
@@ -123,7 +154,7 @@ void two_step_average::process(const float* rows, float scale, lag_search& searc
   has_estimate = add(rows, scale, strongest, act);
   if (!has_estimate) return;
   estimate = rows_estimate(search);
-  if (restart_if_jumped(estimate)) estimate = rows_estimate(search);
+  if (restart_if_jumped(estimate, &search)) estimate = rows_estimate(search);
 }
 
 vec3 two_step_average::rows_estimate(lag_search& search) noexcept {

@@ -86,3 +86,29 @@ TEST(accuracy, silence_is_not_active) {
   ASSERT_GE(r["truth_silent_frames"].get<int>(), 300);
   EXPECT_LE(r["false_activity"].get<double>(), 0.05);
 }
+
+// The estimate after a jump (issue 14 item 5; docs/ACCURACY.md "The estimate after a source moves"), scored from
+// 0.3 s after each move instead of after the average's whole window, on the defaults and on two scenes that are
+// not the demo's: the hopping speech-like source (roman.conf), and the held-apart espeak-ng talker beside a
+// pink-noise source in a smaller room (cube8.conf). Before the restart looked for the new place in the window's own
+// energies (an SNR gate instead): hopping speech within 10 degrees 0.955 (now 0.991), the held-apart scene p90
+// 32.0 degrees (now 5.2).
+TEST(accuracy, estimate_settles_within_0_3_s_of_a_jump) {
+  const auto settled = [](const char* what, const std::string& config, const std::string& scene) {
+    const auto r = test::simulate_run_eval(test::temp_dir(std::string("settle_") + config),
+                                           test::source_path("configs/" + config),
+                                           test::read_text(test::source_path("scenes/" + scene)),
+                                           "--estimate-settle 0.3");
+    print(what, r);
+    return r;
+  };
+  const auto hop = settled("hopping speech, settled 0.3 s", "roman.conf", "hopping_speech.scene");
+  EXPECT_GE(hop["estimate"]["count"].get<int>(), 100);
+  EXPECT_GE(hop["estimate"]["within_10_deg"].get<double>(), 0.98);
+  EXPECT_LE(hop["estimate"]["p90_deg"].get<double>(), 2.0);
+  EXPECT_GE(hop["detection_rate"].get<double>(), 0.9);
+  const auto held = settled("held-apart talker and noise (cube8), settled 0.3 s", "cube8.conf", "hopping_tts_fan.scene");
+  EXPECT_GE(held["estimate"]["count"].get<int>(), 80);
+  EXPECT_LE(held["estimate"]["p90_deg"].get<double>(), 10.0);
+  EXPECT_GE(held["detection_rate"].get<double>(), 0.45);
+}

@@ -59,14 +59,16 @@ TEST(post, two_step_average_is_null_until_n_frames_then_weights_the_l_best) {
 }
 
 namespace {
-// Feeds `frames` frames of one map (its strongest point at index `at`) to `avg`; returns the last estimate.
+// Feeds `frames` frames of one map (its strongest point at index `at`, energy 1; `also`, if not `at`, at energy
+// `also_energy`) to `avg`; returns the last estimate.
 vec3 feed(two_step_average& avg, const sphere_grid& g, std::size_t at, int frames, bool& has, bool active = true,
-          float snr = 10.0f) {
+          std::size_t also = 0, float also_energy = 0.0f) {
   energy_map m(g.num_points());
   std::fill(m.values.begin(), m.values.end(), 0.0f);
   m.values[at] = 1.0f;
+  if (also != at) m.values[also] = also_energy;
   vec3 est{};
-  for (int i = 0; i < frames; ++i) avg.process(m, g.points()[at], activity_result{active, 1.0f, snr, 0.0f}, has, est);
+  for (int i = 0; i < frames; ++i) avg.process(m, g.points()[at], activity_result{active, 1.0f, 10.0f, 0.0f}, has, est);
   return est;
 }
 }  // namespace
@@ -79,14 +81,16 @@ TEST(post, two_step_average_follows_a_jump_within_jump_frames_and_not_stray_fram
   std::size_t far = 0;  // the point most opposite point 0
   for (std::size_t p = 0; p < g.num_points(); ++p)
     if (angle_between_deg(g.points()[p], g.points()[0]) > angle_between_deg(g.points()[far], g.points()[0])) far = p;
+  constexpr int J = two_step_average::jump_frames, span = two_step_average::jump_span_frames;
+  static_assert(span > J);
   bool has = false;
   {
-    // Stray frames elsewhere, fewer than jump_frames in a row, do not restart the window.
+    // Stray frames elsewhere, fewer than jump_frames, do not restart the window.
     two_step_average avg(s, g);
     feed(avg, g, 0, 20, has);
     ASSERT_TRUE(has);
     for (int k = 0; k < 3; ++k) {
-      feed(avg, g, far, two_step_average::jump_frames - 1, has);
+      feed(avg, g, far, J - 1, has);
       feed(avg, g, 0, 3, has);
     }
     EXPECT_EQ(avg.restarts(), 0);
@@ -94,20 +98,43 @@ TEST(post, two_step_average_follows_a_jump_within_jump_frames_and_not_stray_fram
     // Inactive frames (a steady fan in a pause) never restart it, however many.
     feed(avg, g, far, 8, has, false);
     EXPECT_EQ(avg.restarts(), 0);
-    // Nor do active frames around them: the run of active frames starts again after an inactive one. (The
-    // eight inactive frames made `far` the estimate; the active frames at point 0 restart it there.)
+    // Nor do jump_frames active frames spread over more than jump_span_frames. (The eight inactive frames made
+    // `far` the estimate; 20 active frames at point 0 restart it there.)
     feed(avg, g, 0, 20, has);
     const auto restarts = avg.restarts();
-    for (int k = 0; k < 3; ++k) {
-      feed(avg, g, far, two_step_average::jump_frames - 1, has);
-      feed(avg, g, far, 1, has, false);
+    for (int k = 0; k < J; ++k) {
+      feed(avg, g, far, 1, has);
+      feed(avg, g, 0, span / (J - 1), has, false, far, 0.0f);  // inactive, nothing at `far`
     }
     EXPECT_EQ(avg.restarts(), restarts);
-    // Nor do active frames weaker than the window's: a quieter source heard in the pauses of a louder one.
+    // Nor does a source that sounded there all along, quieter, now heard in the pauses of the louder one: a fan
+    // at `far` at 0.5 beside the talker at 0, then active frames with only the fan, at the same level.
+    feed(avg, g, 0, 20, has, true, far, 0.5f);
+    const auto before_fan = avg.restarts();
+    energy_map m(g.num_points());
+    std::fill(m.values.begin(), m.values.end(), 0.0f);
+    m.values[far] = 0.5f;
+    vec3 est{};
+    for (int i = 0; i < 2 * J; ++i) avg.process(m, g.points()[far], activity_result{true, 1.0f, 5.0f, 0.0f}, has, est);
+    EXPECT_EQ(avg.restarts(), before_fan);
+  }
+  {
+    // A jump to a quieter place restarts it (the source was not sounding there before): energy 0.3 where
+    // the window held 1, with inactive frames between the active ones, as in the pauses of speech.
+    two_step_average avg(s, g);
     feed(avg, g, 0, 20, has);
-    const auto before_weak = avg.restarts();
-    feed(avg, g, far, 2 * two_step_average::jump_frames, has, true, 5.0f);
-    EXPECT_EQ(avg.restarts(), before_weak);
+    energy_map m(g.num_points());
+    std::fill(m.values.begin(), m.values.end(), 0.0f);
+    m.values[far] = 0.3f;
+    vec3 est{};
+    const energy_map quiet(g.num_points());  // an inactive frame: nothing anywhere
+    for (int i = 0; i < J; ++i) {
+      if (i > 0) avg.process(quiet, g.points()[0], activity_result{false, 0.0f, 1.0f, 0.0f}, has, est);
+      avg.process(m, g.points()[far], activity_result{true, 1.0f, 3.0f, 0.0f}, has, est);
+    }
+    EXPECT_EQ(avg.restarts(), 1);
+    EXPECT_EQ(avg.window(), 2 * J - 1);  // from the first of the active frames at the new place
+    EXPECT_LT(angle_between_deg(est, g.points()[far]), 1.0);
   }
   two_step_average avg(s, g);
   EXPECT_LT(angle_between_deg(feed(avg, g, 0, 20, has), g.points()[0]), 1.0);

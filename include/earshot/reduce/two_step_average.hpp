@@ -1,13 +1,16 @@
 // SPDX-License-Identifier: MIT
 // The paper's estimate (section 3.4): the mean energy per grid point over the last n frames, then the
 // energy-weighted mean position of the l points with the highest mean energy; none until n frames were seen.
-// A moved source restarts the window: when each of the last jump_frames frames is active (holds a source, not
-// only a steady fan or silence: detect/activity), their mean peak SNR is at least that of the active frames in
-// the window (a quieter source heard in the pauses of a louder one is not a jump), and each has its strongest
-// point in one
-// direction (within jump_spread_deg of the newest) that lies over jump_angle_deg from the estimate, the average
-// keeps only those frames and grows back to n from there, so the estimate follows a jump within about
-// jump_frames hops instead of trailing it for up to n (docs/decisions.md, "The estimate after a jump").
+// A moved source restarts the window: when the last jump_frames active frames (active: holding a source, not
+// only a steady fan or silence: detect/activity) lie within jump_span_frames of now, the newest being this one,
+// and have their strongest points in one direction (within jump_spread_deg of the newest) that lies over
+// jump_angle_deg from the estimate, and the move shows in the window's own energies: at the new place (the
+// grid point of the newest strongest one) those frames' mean energy is at least jump_new_ratio times that of
+// the window's frames before them (the source was not sounding there before; a steady fan heard in a talker's
+// pauses was), and at the old one (the window's best point) it is no higher than before. The average then
+// keeps only the frames from the first of them and grows back to n, so the estimate follows a jump within
+// jump_frames to jump_span_frames hops instead of trailing it for up to n (docs/decisions.md, "The estimate
+// after a jump").
 // process() is noexcept and allocation-free.
 #pragma once
 
@@ -33,7 +36,8 @@ class two_step_average {
   static constexpr int jump_frames = 4;
   static constexpr double jump_angle_deg = 25.0;
   static constexpr double jump_spread_deg = 12.0;
-  static constexpr double jump_snr_ratio = 1.0;
+  static constexpr double jump_new_ratio = 1.5;
+  static constexpr int jump_span_frames = 2 * jump_frames;
 
   two_step_average(const settings& s, const sphere_grid& grid);
   /// The correlation path: `row_values` = pairs x upsampled lags per frame (srp_frequency::layout()).
@@ -55,20 +59,32 @@ class two_step_average {
   int n_, l_;
   std::size_t width_;            // values per frame: grid points, or row_values
   std::vector<float> history_;   // n x width_
-  std::vector<float> snr_;       // n: each frame's peak SNR, 0 when inactive (the same ring as history_)
   std::vector<double> sum_;      // width_
   std::vector<float> sum_rows_;  // the correlation path: sum_ in float, to search
   std::vector<lag_search::hit> hits_;
   std::vector<std::uint32_t> order_;  // the best points, best first
   std::vector<double> best_;          // their summed energies
-  std::array<vec3, jump_frames> strongest_{};  // the strongest point of each of the recent active frames, a ring
+  struct recent_frame {
+    vec3 strongest;      // the frame's strongest point
+    std::int64_t frame;  // its number (frames_ when it came)
+  };
+  std::array<recent_frame, jump_frames> recent_{};  // the last jump_frames active frames, a ring
   int next_ = 0, window_ = 0, since_exact_ = 0;
-  std::int64_t active_run_ = 0, restarts_ = 0;  // active_run_: active frames in a row up to now
+  std::int64_t frames_ = 0, active_count_ = 0, restarts_ = 0;  // frames and active frames seen
   // Into history_ and sum_; whether an estimate is due (n frames seen, or a restart).
   bool add(const float* values, float scale, vec3 strongest, const activity_result& act) noexcept;
   void recompute_sum() noexcept;  // sum_ over the newest window_ frames
-  bool jumped(vec3 estimate) const noexcept;
-  bool restart_if_jumped(vec3 estimate) noexcept;  // whether it restarted (then sum_ holds jump_frames frames)
+  // `search`: the correlation path's (history_ holds rows), or null (history_ holds maps).
+  // How many frames back a jump began (the restarted window), or 0 for none.
+  int jump_span(vec3 estimate, const lag_search* search) const noexcept;
+  double recent_energy(const lag_search* search, std::size_t p) const noexcept;  // mean over recent_'s frames
+  // Whether it restarted (then sum_ holds the frames from the first of the jump's).
+  bool restart_if_jumped(vec3 estimate, const lag_search* search) noexcept;
+  std::size_t nearest_point(vec3 direction) const noexcept;  // the grid point whose folded position is nearest
+  // Energy of grid point p in history_'s frame `slot`.
+  double frame_energy(const lag_search* search, std::size_t slot, std::size_t p) const noexcept;
+  // Mean energy of grid point p over the frames from..to-1 back (1: the newest).
+  double point_energy(const lag_search* search, std::size_t p, int from, int to) const noexcept;
   vec3 map_estimate() noexcept;
   vec3 rows_estimate(lag_search& search) noexcept;
   vec3 weighted_mean(std::size_t kept) const noexcept;  // from order_ and best_ (kept of them, l + 1 at most)
