@@ -63,9 +63,29 @@ if(EARSHOT_FUZZ)
   return()
 endif()
 
-# Only the JACK source includes <jack/jack.h>; the core builds without an audio server.
+# The ROS, MQTT and JACK parts are shared modules beside the program, libearshot_<name>.so, which it dlopen()s
+# only when their option is given (apps/earshot/modules.hpp; docs/architecture.md "Modules"): a file run loads
+# none of roscpp (with boost, ICU, log4cxx), libmosquitto or libjack. A module takes earshot's own code from the
+# program, which exports the earshot:: symbols (EARSHOT_EXPORTS below), and resolves everything when loaded
+# (-z now: no lazy binding later, e.g. in the JACK callback).
+set(EARSHOT_MODULES "")
+function(earshot_module name)
+  add_library(earshot_${name}_module MODULE ${ARGN})
+  set_target_properties(earshot_${name}_module PROPERTIES OUTPUT_NAME earshot_${name}
+                        LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+  target_include_directories(earshot_${name}_module PRIVATE include)
+  target_compile_options(earshot_${name}_module PRIVATE ${EARSHOT_WARNINGS})
+  target_link_options(earshot_${name}_module PRIVATE -Wl,-z,now)
+  target_link_libraries(earshot_${name}_module PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
+  set(EARSHOT_MODULES ${EARSHOT_MODULES} earshot_${name}_module PARENT_SCOPE)
+endfunction()
+
+# Only the JACK source includes <jack/jack.h>; the core builds without an audio server. Its files are built into
+# the module and, for the tests that drive capture_path, into a static library.
 file(GLOB EARSHOT_JACK_SOURCES CONFIGURE_DEPENDS src/capture/jack_*.cpp)
 if(JACK_FOUND AND EARSHOT_JACK_SOURCES)
+  earshot_module(jack ${EARSHOT_JACK_SOURCES})
+  target_link_libraries(earshot_jack_module PRIVATE PkgConfig::JACK)
   add_library(earshot_jack STATIC ${EARSHOT_JACK_SOURCES})
   target_compile_options(earshot_jack PRIVATE ${EARSHOT_WARNINGS})
   target_link_libraries(earshot_jack PUBLIC earshot_core PkgConfig::JACK)
@@ -77,23 +97,19 @@ endif()
 file(GLOB EARSHOT_ROS_NODE_SOURCES CONFIGURE_DEPENDS src/ros/*.cpp)
 if(ROS_FOUND AND EARSHOT_ROS_NODE_SOURCES)
   add_library(earshot_ros_node STATIC ${EARSHOT_ROS_NODE_SOURCES})
-  set_target_properties(earshot_ros_node PROPERTIES CXX_STANDARD 17)
+  set_target_properties(earshot_ros_node PROPERTIES CXX_STANDARD 17 POSITION_INDEPENDENT_CODE ON)
   target_include_directories(earshot_ros_node PUBLIC include)
   target_compile_options(earshot_ros_node PRIVATE ${EARSHOT_WARNINGS})
   target_link_libraries(earshot_ros_node PRIVATE PkgConfig::ROS)
-  add_library(earshot_ros STATIC src/run/ros_sink.cpp)
-  target_compile_options(earshot_ros PRIVATE ${EARSHOT_WARNINGS})
-  target_link_libraries(earshot_ros PUBLIC earshot_core earshot_ros_node)
-  target_compile_definitions(earshot_ros PUBLIC EARSHOT_HAVE_ROS=1)
+  earshot_module(ros src/run/ros_sink.cpp)
+  target_link_libraries(earshot_ros_module PRIVATE earshot_ros_node)
 endif()
 
 # Only the MQTT output includes <mosquitto.h> (libmosquitto's C API); the core builds without it.
 file(GLOB EARSHOT_MQTT_SOURCES CONFIGURE_DEPENDS src/run/mqtt_*.cpp)
 if(MOSQUITTO_FOUND AND EARSHOT_MQTT_SOURCES)
-  add_library(earshot_mqtt STATIC ${EARSHOT_MQTT_SOURCES})
-  target_compile_options(earshot_mqtt PRIVATE ${EARSHOT_WARNINGS})
-  target_link_libraries(earshot_mqtt PUBLIC earshot_core PkgConfig::MOSQUITTO)
-  target_compile_definitions(earshot_mqtt PUBLIC EARSHOT_HAVE_MQTT=1)
+  earshot_module(mqtt ${EARSHOT_MQTT_SOURCES})
+  target_link_libraries(earshot_mqtt_module PRIVATE PkgConfig::MOSQUITTO)
 endif()
 
 # The embedded default configuration is configs/roman.conf, compiled in so `earshot demo` needs no files.
@@ -113,15 +129,21 @@ target_include_directories(earshot PRIVATE ${CMAKE_BINARY_DIR}/generated)
 # The viewer page and its npm packages (viewer/node_modules, installed by scripts/setup.sh), served by --serve.
 target_compile_definitions(earshot PRIVATE EARSHOT_VIEWER_DIR="${PROJECT_SOURCE_DIR}/viewer")
 target_compile_options(earshot PRIVATE ${EARSHOT_WARNINGS})
-target_link_libraries(earshot PRIVATE earshot_core CLI11::CLI11)
-if(TARGET earshot_jack)
-  target_link_libraries(earshot PRIVATE earshot_jack)
-endif()
-if(TARGET earshot_ros)
-  target_link_libraries(earshot PRIVATE earshot_ros)
-endif()
-if(TARGET earshot_mqtt)
-  target_link_libraries(earshot PRIVATE earshot_mqtt)
+target_link_libraries(earshot PRIVATE $<LINK_LIBRARY:WHOLE_ARCHIVE,earshot_core> CLI11::CLI11)
+# For the modules (apps/earshot/modules.hpp), the program exports earshot's own symbols
+set(EARSHOT_EXPORTS ${CMAKE_BINARY_DIR}/generated/earshot_exports.list)
+# (functions, constants, vtables and typeinfo in namespace earshot, by their mangled names), and holds all of the
+# library (whole archive): also the parts only a module calls (e.g. queued_sink, hop_framer).
+file(WRITE ${EARSHOT_EXPORTS} "{ _ZN7earshot*; _ZNK7earshot*; _ZTVN7earshot*; _ZTIN7earshot*; _ZTSN7earshot*; };\n")
+target_link_options(earshot PRIVATE -Wl,--dynamic-list=${EARSHOT_EXPORTS})
+foreach(m jack ros mqtt)
+  if(TARGET earshot_${m}_module)
+    string(TOUPPER ${m} M)
+    target_compile_definitions(earshot PRIVATE EARSHOT_HAVE_${M}=1)
+  endif()
+endforeach()
+if(EARSHOT_MODULES)
+  add_dependencies(earshot ${EARSHOT_MODULES})  # `cmake --build --target earshot` builds them too
 endif()
 set_target_properties(earshot PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 

@@ -20,14 +20,14 @@ foreach(layer unit property golden integration rt)
     if(TARGET earshot_jack)
       target_link_libraries(test_${layer} PRIVATE earshot_jack)
     endif()
-    if(TARGET earshot_mqtt)  # tests/integration/test_mqtt.cpp drives the binary's --mqtt
+    if(TARGET earshot_mqtt_module)  # tests/integration/test_mqtt.cpp drives the binary's --mqtt
       target_compile_definitions(test_${layer} PRIVATE EARSHOT_HAVE_MQTT=1)
     endif()
     target_compile_definitions(test_${layer} PRIVATE
       EARSHOT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
       EARSHOT_REALDATA_DIR="${EARSHOT_REALDATA}"
       EARSHOT_BINARY="$<TARGET_FILE:earshot>")
-    add_dependencies(test_${layer} earshot)
+    add_dependencies(test_${layer} earshot ${EARSHOT_MODULES})  # the program and its modules (beside it)
     if(layer STREQUAL "integration")
       # Tests that compare the pipeline thread's CPU time with and without clients run alone (RUN_SERIAL): on
       # two cores, another test beside them (a headless Chromium, a render) inflates the thread's CPU time by

@@ -27,7 +27,7 @@
 #include "earshot/run/ros_sink.hpp"
 #endif
 #ifdef EARSHOT_HAVE_MQTT
-#include "earshot/run/mqtt_sink.hpp"
+#include "earshot/run/mqtt_subscriber.hpp"
 #endif
 #include "earshot/run/runner.hpp"
 #include "earshot/run/separate_sink.hpp"
@@ -35,6 +35,7 @@
 #include "earshot/sim/scene.hpp"
 #include "fuse.hpp"
 #include "jack_commands.hpp"
+#include "modules.hpp"
 #include "serve.hpp"
 #include "terminal.hpp"
 
@@ -61,7 +62,8 @@ std::unique_ptr<frame_sink> ros_output(const run_args& a, const settings& s) {
   if (!a.ros) return nullptr;
 #ifdef EARSHOT_HAVE_ROS
   const std::string ns = a.ros_namespace.empty() ? "/earshot/" + s.array_name : a.ros_namespace;
-  return std::make_unique<ros_sink>(ros_sink_options{ns, a.ros_frame_id, a.sector_maps});
+  const auto& ros = load_module<ros_module>("ros", diagnostic{"--ros", 0, 0, "", "", ""});
+  return ros.make_sink(ros_sink_options{ns, a.ros_frame_id, a.sector_maps});
 #else
   (void)s;
   throw input_error(diagnostic{"--ros", 0, 0, "", "",
@@ -76,7 +78,8 @@ std::unique_ptr<frame_sink> make_mqtt_sink(const run_args& a, const settings& s)
   mqtt_options o;
   o.prefix = a.mqtt_prefix;
   o.cafile = a.mqtt_cafile;
-  return std::make_unique<mqtt_sink>(parse_mqtt_url(a.mqtt), s, o);
+  const auto& mqtt = load_module<mqtt_module>("mqtt", diagnostic{"", 0, 0, "--mqtt", a.mqtt, ""});
+  return mqtt.make_sink(mqtt.parse_url(a.mqtt), s, o);
 #else
   (void)s;
   throw input_error(diagnostic{"", 0, 0, "--mqtt", a.mqtt,

@@ -29,6 +29,7 @@
 #include "earshot/fuse/lines.hpp"
 #ifdef EARSHOT_HAVE_MQTT
 #include "earshot/run/mqtt_subscriber.hpp"
+#include "modules.hpp"
 #endif
 
 namespace earshot::cli {
@@ -402,7 +403,8 @@ int command_fuse(const fuse_args& a, const std::atomic<bool>& stop) {
                                "this build has no MQTT support (install libmosquitto-dev, or run scripts/setup.sh, "
                                "and rebuild)"});
 #else
-  const mqtt_url url = parse_mqtt_url(a.mqtt);
+  const auto& mqtt = load_module<mqtt_module>("mqtt", diagnostic{"", 0, 0, "--mqtt", a.mqtt, ""});
+  const mqtt_url url = mqtt.parse_url(a.mqtt);
   using clock = std::chrono::steady_clock;
   const auto t_start = clock::now();
   auto now_s = [&] { return std::chrono::duration<double>(clock::now() - t_start).count(); };
@@ -420,7 +422,7 @@ int command_fuse(const fuse_args& a, const std::atomic<bool>& stop) {
     topics.push_back({"earshot/" + n + "/end", 1});
     topics.push_back({"earshot/" + n + "/config", 1});
   }
-  mqtt_subscriber client(
+  const std::unique_ptr<mqtt_subscriber> client = mqtt.make_subscriber(
       url, "fuse", topics,
       [&](const std::string& topic, std::string payload) {
         const double t = now_s();
@@ -430,12 +432,12 @@ int command_fuse(const fuse_args& a, const std::atomic<bool>& stop) {
       },
       a.cafile);
   fusion_session session(a, names, [&](const std::string& topic, const std::string& line, int qos) {
-    client.publish(topic, line, qos, false);
+    client->publish(topic, line, qos, false);
   });
   auto extra = [&] {
     return nlohmann::json{{"wall_seconds", round_to(now_s(), 1e-3)},
-                          {"mqtt_connected", client.connected()},
-                          {"mqtt_reconnections", client.reconnections()}};
+                          {"mqtt_connected", client->connected()},
+                          {"mqtt_reconnections", client->reconnections()}};
   };
   auto index_of = [&](const std::string& topic, std::string& kind) -> std::ptrdiff_t {
     for (std::size_t i = 0; i < names.size(); ++i) {
@@ -476,7 +478,7 @@ int command_fuse(const fuse_args& a, const std::atomic<bool>& stop) {
     if (a.until_end && session.finished()) break;
   }
   session.finish(stop.load(), extra());
-  client.flush(2.0);
+  client->flush(2.0);
   return 0;
 #endif
 }

@@ -11,6 +11,7 @@
 #include "earshot/run/runner.hpp"
 #include "earshot/run/separate_sink.hpp"
 #include "earshot/run/server_sink.hpp"
+#include "modules.hpp"
 #include "serve.hpp"
 #endif
 
@@ -26,7 +27,10 @@ int command_run_jack(const run_args& a, const settings& s, const std::atomic<boo
   jo.connect = a.connect;
   jo.resample = a.resample;
   jo.track_ports = a.track_ports >= 0 ? a.track_ports : (a.separate_dir.empty() ? 0 : 2);
-  jack_frame_source source(s, jo, [](const std::string& m) { std::cerr << "earshot: " << m << "\n"; });
+  const auto& jack = load_module<jack_module>("jack", diagnostic{"--jack", 0, 0, "", "", ""});
+  track_feed* tracks = nullptr;
+  const std::unique_ptr<frame_source> source =
+      jack.make_source(s, jo, [](const std::string& m) { std::cerr << "earshot: " << m << "\n"; }, &tracks);
   run_options opt;
   opt.sector_maps = a.sector_maps;
   opt.stop = &stop;
@@ -41,7 +45,7 @@ int command_run_jack(const run_args& a, const settings& s, const std::atomic<boo
   // sinks' frames are made: it sets the tracks' slots (sink.hpp annotate).
   const std::unique_ptr<frame_sink> separate = make_separate_sink(a, s, jo.track_ports > 0);
   if (separate) {
-    if (source.tracks() != nullptr) static_cast<separate_sink&>(*separate).set_ports(source.tracks());
+    if (tracks != nullptr) static_cast<separate_sink&>(*separate).set_ports(tracks);
     r.add_sink(*separate);
   }
   std::unique_ptr<net_server> server;  // --serve PORT: served as a file run is
@@ -51,7 +55,7 @@ int command_run_jack(const run_args& a, const settings& s, const std::atomic<boo
     serve = std::make_unique<server_sink>(*server);
     r.add_sink(*serve);
   }
-  const run_summary sum = r.run(source, opt);
+  const run_summary sum = r.run(*source, opt);
   if (sum.end_reason == "server_shutdown") {
     std::cerr << "earshot: failure: the JACK server" << (a.jack_server.empty() ? "" : " '" + a.jack_server + "'")
               << " went away (shut down or killed); " << sum.frames
@@ -62,7 +66,8 @@ int command_run_jack(const run_args& a, const settings& s, const std::atomic<boo
 }
 
 int command_ports(const std::string& jack_server) {
-  for (const auto& p : list_capture_ports(jack_server)) std::cout << p << "\n";
+  const auto& jack = load_module<jack_module>("jack", diagnostic{"ports", 0, 0, "", "", ""});
+  for (const auto& p : jack.list_capture_ports(jack_server)) std::cout << p << "\n";
   std::cout.flush();
   return 0;
 }

@@ -245,3 +245,17 @@ void jack_frame_source::add_stats(nlohmann::json& j) const {
 }
 
 }  // namespace earshot
+
+namespace {
+
+std::unique_ptr<earshot::frame_source> make_jack_source(const earshot::settings& s, const earshot::jack_options& jo,
+                                                        const std::function<void(const std::string&)>& notice,
+                                                        earshot::track_feed** tracks) {
+  auto source = std::make_unique<earshot::jack_frame_source>(s, jo, notice);
+  if (tracks != nullptr) *tracks = source->tracks();
+  return source;
+}
+
+}  // namespace
+
+extern "C" const earshot::jack_module earshot_jack_module = {make_jack_source, earshot::list_capture_ports};

@@ -132,3 +132,21 @@ std::uint64_t mqtt_subscriber::reconnections() const {
 }
 
 }  // namespace earshot
+
+namespace {
+
+std::unique_ptr<earshot::frame_sink> make_mqtt_sink(const earshot::mqtt_url& url, const earshot::settings& s,
+                                                    const earshot::mqtt_options& opt) {
+  return std::make_unique<earshot::mqtt_sink>(url, s, opt);
+}
+
+std::unique_ptr<earshot::mqtt_subscriber> make_subscriber(const earshot::mqtt_url& url, const std::string& client_name,
+                                                          std::vector<std::pair<std::string, int>> topics,
+                                                          earshot::mqtt_subscriber::handler on_message,
+                                                          const std::string& cafile) {
+  return std::make_unique<earshot::mqtt_subscriber>(url, client_name, std::move(topics), std::move(on_message), cafile);
+}
+
+}  // namespace
+
+extern "C" const earshot::mqtt_module earshot_mqtt_module = {earshot::parse_mqtt_url, make_mqtt_sink, make_subscriber};

@@ -113,3 +113,13 @@ void ros_sink::add_end(nlohmann::json& end) {
 }
 
 }  // namespace earshot
+
+namespace {
+
+std::unique_ptr<earshot::frame_sink> make_ros_sink(const earshot::ros_sink_options& opt) {
+  return std::make_unique<earshot::ros_sink>(opt);
+}
+
+}  // namespace
+
+extern "C" const earshot::ros_module earshot_ros_module = {make_ros_sink};

@@ -12,7 +12,8 @@
 // - jack_frame_source: the frames of a live run, on the processing thread (run/runner.hpp drives it). Not
 //   real-time code.
 // docs/jack.md describes the ports, the pass-through, the stats fields and the latency figure.
-// Only src/capture/jack_*.cpp include <jack/jack.h>; this header does not.
+// Only src/capture/jack_*.cpp include <jack/jack.h>; this header does not. They are built twice: into the module
+// libearshot_jack.so that the program loads for --jack, and into a static library for the tests.
 #pragma once
 
 #include <atomic>
@@ -151,4 +152,18 @@ class jack_frame_source final : public frame_source {
   std::unique_ptr<impl> impl_;
 };
 
+/// The JACK module's table (libearshot_jack.so, which the program loads only for `run --jack` and `ports`:
+/// docs/architecture.md "Modules"). make_source throws as jack_frame_source's constructor and sets *tracks to its
+/// tracks() (when tracks is not null).
+struct jack_module {
+  std::unique_ptr<frame_source> (*make_source)(const settings& s, const jack_options& jo,
+                                               const std::function<void(const std::string&)>& notice,
+                                               track_feed** tracks);
+  std::vector<std::string> (*list_capture_ports)(const std::string& server_name);
+};
+
 }  // namespace earshot
+
+extern "C" {
+extern const earshot::jack_module earshot_jack_module;
+}

@@ -8,6 +8,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <unordered_set>
@@ -29,16 +30,17 @@ class mqtt_subscriber {
   /// (topic, QoS). Throws runtime_failure naming the URL when the broker cannot be reached or refuses.
   mqtt_subscriber(const mqtt_url& url, const std::string& client_name, std::vector<std::pair<std::string, int>> topics,
                   handler on_message, const std::string& cafile = "", double connect_timeout_s = 5.0);
-  ~mqtt_subscriber();
+  // Virtual: the program calls them from outside the module that defines them (libearshot_mqtt.so).
+  virtual ~mqtt_subscriber();
   mqtt_subscriber(const mqtt_subscriber&) = delete;
   mqtt_subscriber& operator=(const mqtt_subscriber&) = delete;
 
   /// Hands a message to libmosquitto; false when not connected or refused (nothing is queued then).
-  bool publish(const std::string& topic, const std::string& payload, int qos, bool retain);
+  virtual bool publish(const std::string& topic, const std::string& payload, int qos, bool retain);
   /// Waits up to timeout_s until the QoS 1 messages published are acknowledged.
-  void flush(double timeout_s);
-  bool connected() const;
-  std::uint64_t reconnections() const;
+  virtual void flush(double timeout_s);
+  virtual bool connected() const;
+  virtual std::uint64_t reconnections() const;
 
  private:
   static void connect_cb(mosquitto*, void* self, int rc);
@@ -58,4 +60,18 @@ class mqtt_subscriber {
   std::unordered_set<int> unacked_, early_;  ///< QoS 1 message ids not yet acknowledged; callbacks seen first
 };
 
+/// The MQTT module's table (libearshot_mqtt.so, which the program loads only for `run --mqtt` and `fuse --mqtt`:
+/// docs/architecture.md "Modules"). Each entry throws as the function or constructor it stands for.
+struct mqtt_module {
+  mqtt_url (*parse_url)(const std::string& url);
+  std::unique_ptr<frame_sink> (*make_sink)(const mqtt_url& url, const settings& s, const mqtt_options& opt);
+  std::unique_ptr<mqtt_subscriber> (*make_subscriber)(const mqtt_url& url, const std::string& client_name,
+                                                      std::vector<std::pair<std::string, int>> topics,
+                                                      mqtt_subscriber::handler on_message, const std::string& cafile);
+};
+
 }  // namespace earshot
+
+extern "C" {
+extern const earshot::mqtt_module earshot_mqtt_module;
+}

@@ -6,7 +6,7 @@
 // turns the frame line's JSON into the node's plain structs and publishes, and every master_check_interval_s
 // asks the master whether it is still there. When it is not, earshot says so on stderr once and goes on: the
 // run and its output file are not affected (stats and end lines carry `ros_master_lost`).
-// Only in builds with ROS (EARSHOT_HAVE_ROS). Not real-time code.
+// Only in builds with ROS (EARSHOT_HAVE_ROS), in the module libearshot_ros.so. Not real-time code.
 #pragma once
 
 #include <memory>
@@ -50,4 +50,14 @@ class ros_sink final : public frame_sink {
   queued_sink queue_;  // last: stops its thread before the publisher and the node go
 };
 
+/// The ROS module's table (libearshot_ros.so, which the program loads only for --ros: docs/architecture.md
+/// "Modules"). Its factory throws as the constructor does.
+struct ros_module {
+  std::unique_ptr<frame_sink> (*make_sink)(const ros_sink_options& opt);
+};
+
 }  // namespace earshot
+
+extern "C" {
+extern const earshot::ros_module earshot_ros_module;
+}
