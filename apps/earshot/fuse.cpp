@@ -422,7 +422,7 @@ int command_fuse(const fuse_args& a, const std::atomic<bool>& stop) {
     topics.push_back({"earshot/" + n + "/end", 1});
     topics.push_back({"earshot/" + n + "/config", 1});
   }
-  const std::unique_ptr<mqtt_subscriber> client = mqtt.make_subscriber(
+  const std::unique_ptr<message_client> client = mqtt.make_subscriber(
       url, "fuse", topics,
       [&](const std::string& topic, std::string payload) {
         const double t = now_s();

@@ -140,10 +140,10 @@ std::unique_ptr<earshot::frame_sink> make_mqtt_sink(const earshot::mqtt_url& url
   return std::make_unique<earshot::mqtt_sink>(url, s, opt);
 }
 
-std::unique_ptr<earshot::mqtt_subscriber> make_subscriber(const earshot::mqtt_url& url, const std::string& client_name,
-                                                          std::vector<std::pair<std::string, int>> topics,
-                                                          earshot::mqtt_subscriber::handler on_message,
-                                                          const std::string& cafile) {
+std::unique_ptr<earshot::message_client> make_subscriber(const earshot::mqtt_url& url, const std::string& client_name,
+                                                         std::vector<std::pair<std::string, int>> topics,
+                                                         earshot::mqtt_subscriber::handler on_message,
+                                                         const std::string& cafile) {
   return std::make_unique<earshot::mqtt_subscriber>(url, client_name, std::move(topics), std::move(on_message), cafile);
 }
 

@@ -22,7 +22,21 @@ struct mosquitto_message;
 
 namespace earshot {
 
-class mqtt_subscriber {
+/// What `earshot fuse` calls on its client. The program holds it by this interface: the client's code is in the
+/// MQTT module (docs/architecture.md "Modules"), and this class, having no key function, has its vtable and
+/// typeinfo wherever it is used (the sanitizer build's vptr checks need them in the program).
+class message_client {
+ public:
+  virtual ~message_client() = default;
+  /// Hands a message to libmosquitto; false when not connected or refused (nothing is queued then).
+  virtual bool publish(const std::string& topic, const std::string& payload, int qos, bool retain) = 0;
+  /// Waits up to timeout_s until the QoS 1 messages published are acknowledged.
+  virtual void flush(double timeout_s) = 0;
+  virtual bool connected() const = 0;
+  virtual std::uint64_t reconnections() const = 0;
+};
+
+class mqtt_subscriber final : public message_client {
  public:
   using handler = std::function<void(const std::string& topic, std::string payload)>;
 
@@ -30,17 +44,14 @@ class mqtt_subscriber {
   /// (topic, QoS). Throws runtime_failure naming the URL when the broker cannot be reached or refuses.
   mqtt_subscriber(const mqtt_url& url, const std::string& client_name, std::vector<std::pair<std::string, int>> topics,
                   handler on_message, const std::string& cafile = "", double connect_timeout_s = 5.0);
-  // Virtual: the program calls them from outside the module that defines them (libearshot_mqtt.so).
-  virtual ~mqtt_subscriber();
+  ~mqtt_subscriber() override;
   mqtt_subscriber(const mqtt_subscriber&) = delete;
   mqtt_subscriber& operator=(const mqtt_subscriber&) = delete;
 
-  /// Hands a message to libmosquitto; false when not connected or refused (nothing is queued then).
-  virtual bool publish(const std::string& topic, const std::string& payload, int qos, bool retain);
-  /// Waits up to timeout_s until the QoS 1 messages published are acknowledged.
-  virtual void flush(double timeout_s);
-  virtual bool connected() const;
-  virtual std::uint64_t reconnections() const;
+  bool publish(const std::string& topic, const std::string& payload, int qos, bool retain) override;
+  void flush(double timeout_s) override;
+  bool connected() const override;
+  std::uint64_t reconnections() const override;
 
  private:
   static void connect_cb(mosquitto*, void* self, int rc);
@@ -65,9 +76,9 @@ class mqtt_subscriber {
 struct mqtt_module {
   mqtt_url (*parse_url)(const std::string& url);
   std::unique_ptr<frame_sink> (*make_sink)(const mqtt_url& url, const settings& s, const mqtt_options& opt);
-  std::unique_ptr<mqtt_subscriber> (*make_subscriber)(const mqtt_url& url, const std::string& client_name,
-                                                      std::vector<std::pair<std::string, int>> topics,
-                                                      mqtt_subscriber::handler on_message, const std::string& cafile);
+  std::unique_ptr<message_client> (*make_subscriber)(const mqtt_url& url, const std::string& client_name,
+                                                     std::vector<std::pair<std::string, int>> topics,
+                                                     mqtt_subscriber::handler on_message, const std::string& cafile);
 };
 
 }  // namespace earshot
