@@ -148,18 +148,34 @@ void speech_features::analyse(const float* power, speech_frame& out) noexcept {
     residual_[static_cast<std::size_t>(k)] = std::clamp(db_[static_cast<std::size_t>(k)] - env, -30.0f, 30.0f);
   }
   // The sieve's taps (precomputed: bin and interpolation weight of every h f0 and (h - 1/2) f0).
+  // Four candidates at a time: four independent sums (one alone waits on each float add's latency), each over
+  // its own taps in order with the same operations, so every candidate's sum is what it was one at a time; the
+  // candidates are then compared in their order.
   float best = -1e9f, best_f0 = 0;
   const float* r = residual_.data();
-  for (std::size_t c = 0; c < f0s_.size(); ++c) {
-    float sum = 0;
-    for (int t = tap_begin_[c]; t < tap_begin_[c + 1]; ++t) {
-      const tap& tp = taps_[static_cast<std::size_t>(t)];
-      sum += tp.sign * (r[tp.bin] + tp.frac * (r[tp.bin + 1] - r[tp.bin]));
+  const std::size_t candidates = f0s_.size();
+  for (std::size_t c0 = 0; c0 < candidates; c0 += 4) {
+    const int m = static_cast<int>(std::min<std::size_t>(4, candidates - c0));
+    float sum[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+    int begin[4] = {0, 0, 0, 0}, count[4] = {0, 0, 0, 0}, longest = 0;
+    for (int k = 0; k < m; ++k) {
+      begin[k] = tap_begin_[c0 + static_cast<std::size_t>(k)];
+      count[k] = tap_begin_[c0 + static_cast<std::size_t>(k) + 1] - begin[k];
+      longest = std::max(longest, count[k]);
     }
-    const float mean = harmonics_[c] > 0 ? sum / static_cast<float>(harmonics_[c]) : -1e9f;
-    if (mean > best) {
-      best = mean;
-      best_f0 = f0s_[c];
+    for (int i = 0; i < longest; ++i)
+      for (int k = 0; k < m; ++k) {
+        if (i >= count[k]) continue;
+        const tap& tp = taps_[static_cast<std::size_t>(begin[k] + i)];
+        sum[k] += tp.sign * (r[tp.bin] + tp.frac * (r[tp.bin + 1] - r[tp.bin]));
+      }
+    for (int k = 0; k < m; ++k) {
+      const std::size_t c = c0 + static_cast<std::size_t>(k);
+      const float mean = harmonics_[c] > 0 ? sum[k] / static_cast<float>(harmonics_[c]) : -1e9f;
+      if (mean > best) {
+        best = mean;
+        best_f0 = f0s_[c];
+      }
     }
   }
   out.harmonicity = std::max(0.0f, best);
