@@ -3,21 +3,39 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
+#include <limits>
 
 #include "earshot/capture/frame_source.hpp"
 
 namespace earshot {
 
 void sanitize_samples(float* p, std::size_t n, input_counters& c) noexcept {
-  for (std::size_t i = 0; i < n; ++i) {
+  // Counted first without a branch (32-bit counts per block, so that the loop vectorises: every sample of a file
+  // or a JACK period passes here), and only input holding a non-finite sample is walked again to zero it. A NaN
+  // fails both comparisons; an infinity passes the clip test only, and is not counted as clipped.
+  constexpr std::size_t block = std::size_t{1} << 30;
+  std::size_t finite = 0;
+  for (std::size_t start = 0; start < n; start += block) {
+    const std::size_t end = std::min(n, start + block);
+    std::uint32_t f_count = 0, clip_count = 0;
+    for (std::size_t i = start; i < end; ++i) {
+      const float a = std::abs(p[i]);
+      const std::uint32_t f = a <= std::numeric_limits<float>::max() ? 1u : 0u;
+      const std::uint32_t clip = a >= 0.999f ? 1u : 0u;
+      f_count += f;
+      clip_count += f & clip;
+    }
+    finite += f_count;
+    c.clipped += clip_count;
+  }
+  if (finite == n) return;
+  for (std::size_t i = 0; i < n; ++i)
     if (!std::isfinite(p[i])) {
       p[i] = 0.0f;
       ++c.nan_zeroed;
-    } else if (std::abs(p[i]) >= 0.999f) {
-      ++c.clipped;
     }
-  }
 }
 
 hop_framer::hop_framer(int channels, int frame_samples, int hop_samples)

@@ -4,7 +4,9 @@
 // loses is counted.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <future>
 #include <mutex>
@@ -211,6 +213,27 @@ TEST(sanitize_samples, zeroes_and_counts_nan_and_counts_clipping) {
   EXPECT_EQ(c.clipped, 2);
   EXPECT_EQ(v[1], 0.0f);
   EXPECT_EQ(v[4], 0.0f);
+}
+
+TEST(sanitize_samples, counts_the_same_in_every_lane_of_a_long_block) {
+  // The counting pass is vectorised: values in every position of a long block, the last ones in its scalar tail.
+  std::vector<float> v(1003, 0.25f);
+  v[0] = -INFINITY;
+  v[517] = std::nanf("");
+  v[1002] = INFINITY;
+  for (std::size_t i = 3; i < v.size(); i += 97) v[i] = (i % 2 ? -1.0f : 0.9991f);
+  const auto clips = static_cast<std::int64_t>(std::count_if(v.begin(), v.end(), [](float x) {
+    return std::isfinite(x) && std::abs(x) >= 0.999f;
+  }));
+  input_counters c;
+  sanitize_samples(v.data(), v.size(), c);
+  EXPECT_EQ(c.nan_zeroed, 3);
+  EXPECT_EQ(c.clipped, clips);
+  EXPECT_EQ(clips, 11);
+  EXPECT_EQ(v[0], 0.0f);
+  EXPECT_EQ(v[517], 0.0f);
+  EXPECT_EQ(v[1002], 0.0f);
+  EXPECT_EQ(v[1], 0.25f);
 }
 
 }  // namespace
