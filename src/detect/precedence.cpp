@@ -16,13 +16,18 @@ precedence_hold::precedence_hold(const settings& s)
       hold_frames_(std::max(1, static_cast<int>(std::lround(hold_s * 1000.0 / s.hop_ms)))) {}
 
 double precedence_hold::frame_energy(const spectra& x) noexcept {
-  double e = 0.0;
+  // Four partial sums (bins k mod 4), so that the adds do not wait on each other: the total differs from one
+  // running sum in its last bits only, and it is compared with its neighbours' by a ratio (process below).
+  double e[4] = {0.0, 0.0, 0.0, 0.0};
   for (int c = 0; c < x.num_channels; ++c) {
     const cfloat* b = x.channel(c);
     const float* g = x.gain(c);
-    for (int k = 0; k < x.num_bins; ++k) e += static_cast<double>(g[k]) * g[k] * std::norm(b[k]);
+    int k = 0;
+    for (; k + 4 <= x.num_bins; k += 4)
+      for (int j = 0; j < 4; ++j) e[j] += static_cast<double>(g[k + j]) * g[k + j] * std::norm(b[k + j]);
+    for (; k < x.num_bins; ++k) e[0] += static_cast<double>(g[k]) * g[k] * std::norm(b[k]);
   }
-  return e;
+  return (e[0] + e[1]) + (e[2] + e[3]);
 }
 
 bool precedence_hold::process(double energy, bool active, vec3& position, int& grid_index) noexcept {
