@@ -20,7 +20,7 @@ std::mutex& planner_mutex() {
 
 // FFTW_MEASURE's plans for the default chain's transforms (configs/roman.conf: 6 forward and 15 inverse transforms
 // of 4096 samples, the point spread's inverse of 16384), measured once on the project's machine by
-// bench/fftw_wisdom.cpp and kept here, so that every process plans them alike (FFTW_ESTIMATE takes a plan from
+// bench/wisdom/fftw_wisdom.cpp and kept here, so that every process plans them alike (FFTW_ESTIMATE takes a plan from
 // wisdom where it holds one): the same plans run to run, so the same outputs, without planning by timing in each
 // process. The measured inverse plans take about 0.65x FFTW_ESTIMATE's time (docs/BENCHMARKS.md). Other sizes,
 // and a CPU on which a wisdom entry's codelets do not run (FFTW then forgets the entry), plan as before.
