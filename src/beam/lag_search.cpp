@@ -37,6 +37,14 @@ __attribute__((target_clones("avx2", "default"))) void cell_bounds(const float* 
     for (std::size_t c = 0; c < cells; ++c) bound[c] += std::max(table[a[q * cells + c]], table[b[q * cells + c]]);
 }
 
+// A float's bits as an unsigned number in the float's order (negative values reversed below the positive ones);
+// x + 0.0f first makes -0 into +0, which compare equal as floats. Bounds are sums of finite values here (a NaN
+// would have no place in the float order either).
+std::uint32_t ordered_bits(float x) noexcept {
+  const auto u = std::bit_cast<std::uint32_t>(x + 0.0f);
+  return (u & 0x80000000u) != 0 ? ~u : u | 0x80000000u;
+}
+
 }  // namespace
 
 lag_layout::lag_layout(const tdoa_table& tdoa, int up_factor)
@@ -108,6 +116,7 @@ lag_search::lag_search(const sphere_grid& grid, const tdoa_table& tdoa, const la
   table_.assign(static_cast<std::size_t>(levels_) * P * static_cast<std::size_t>(row_), 0.0f);
   bound_.assign(cells, 0.0f);
   order_.resize(cells);
+  key_.resize(cells);
 }
 
 void lag_search::map(const float* rows, float scale, float* out) const noexcept {
@@ -135,11 +144,19 @@ int lag_search::best(const float* rows, int k, hit* out) noexcept {
   const std::size_t per_cell = std::max<std::size_t>(1, point_.size() / cells);
   const std::size_t cap =
       std::min(cells, std::max(static_cast<std::size_t>(max_cells_), 2 * static_cast<std::size_t>(k) / per_cell + 1));
-  for (std::size_t c = 0; c < cells; ++c) order_[c] = static_cast<std::uint32_t>(c);
-  const std::size_t sorted = std::min(cells, cap + 1);
-  std::partial_sort(
-      order_.begin(), order_.begin() + static_cast<std::ptrdiff_t>(sorted), order_.end(),
-      [this](std::uint32_t a, std::uint32_t b) { return bound_[a] > bound_[b] || (bound_[a] == bound_[b] && a < b); });
+  // The cells by decreasing bound, ties lower index first, as one integer comparison: each cell's key holds its
+  // bound's bits turned into an unsigned number that orders as the float does, above the complement of its index.
+  // The keys make a heap, and order_ takes the cells from it only as far as the search goes (often a few cells).
+  for (std::size_t c = 0; c < cells; ++c)
+    key_[c] = std::uint64_t{ordered_bits(bound_[c])} << 32 | (0xffffffffu - static_cast<std::uint32_t>(c));
+  std::make_heap(key_.begin(), key_.end());
+  std::size_t taken = 0;
+  auto take = [&](std::size_t upto) noexcept {  // order_[0 .. upto] ready
+    for (; taken <= upto; ++taken) {
+      std::pop_heap(key_.begin(), key_.end() - static_cast<std::ptrdiff_t>(taken));
+      order_[taken] = 0xffffffffu - static_cast<std::uint32_t>(key_[cells - 1 - taken]);
+    }
+  };
   int count = 0;
   auto better = [](const hit& a, const hit& b) {
     return a.energy > b.energy || (a.energy == b.energy && a.index < b.index);
@@ -147,6 +164,7 @@ int lag_search::best(const float* rows, int k, hit* out) noexcept {
   std::size_t i = 0;
   exact_ = false;
   for (; i < cap; ++i) {
+    take(i);
     const std::uint32_t c = order_[i];
     if (count == k && bound_[c] + slack < out[k - 1].energy) {
       exact_ = true;
@@ -168,6 +186,7 @@ int lag_search::best(const float* rows, int k, hit* out) noexcept {
     }
   }
   evaluated_ = static_cast<int>(i);
+  if (i < cells) take(i);
   if (i == cells || (i < cells && count == k && bound_[order_[i]] + slack < out[k - 1].energy)) exact_ = true;
   return count;
 }

@@ -346,6 +346,25 @@ TEST(lag_search, noise_frames_settle_for_a_near_maximum_within_the_cell_budget) 
   EXPECT_GT(ratio_sum / 10, 0.8);  // close to it: the most promising cells hold most of the largest values
 }
 
+TEST(lag_search, equal_bounds_take_the_lower_cells_first) {
+  // A silent frame: every bound and energy is 0, so the cells' order is decided by their indices alone; taking
+  // the lower ones first gives the whole map's ranking (ties: lower point first), the points 0.. of the first cells.
+  settings s = test::config("roman.conf");
+  const sphere_grid g(s.radii_m, s.recursion_depth);
+  const tdoa_table t(g, s.mics_array_frame(), s.speed_of_sound_m_s, s.sample_rate_hz);
+  srp_frequency b(s, t);
+  energy_map m(g.num_points());
+  b.process(band_spectra(s, audio_frame(s.num_channels, s.frame_samples)), m);
+  const auto want = top_of(m, 5);
+  peak_result got[5];
+  ASSERT_EQ(b.best(5, got), 5);
+  for (int k = 0; k < 5; ++k) {
+    EXPECT_EQ(got[k].index, want[static_cast<std::size_t>(k)].second) << k;
+    EXPECT_EQ(got[k].index, static_cast<std::size_t>(k));
+    EXPECT_EQ(got[k].energy, 0.0f);
+  }
+}
+
 TEST(lag_search, two_step_average_from_correlations_equals_the_map_path) {
   settings s = test::config("roman.conf");
   s.average_frames = 4;
