@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <numbers>
 
 #include "earshot/capture/frame_source.hpp"
 
@@ -86,7 +87,32 @@ std::int64_t hop_framer::emit(audio_frame& f) noexcept {
 }
 
 std::int64_t hop_framer::emit_padded(audio_frame& f) noexcept {
-  for (int c = 0; c < channels_; ++c) std::fill(channel(c) + have_, channel(c) + frame_, 0.0f);
+  // The input ends inside this window. Cut straight to zeros, the window would hold a step at the end of the
+  // data, the same sample on every channel: broadband, coherent at lag zero, and so a "source" wherever a DC
+  // offset, a hum or a held sound was playing when the input ended. Instead the last frame_ / 4 samples of the
+  // data (at most what there is) fade out with a half cosine, at the same sample on every channel, so the
+  // directions in the data stay as they are: this frame's window is the analysis window times that fade. (A
+  // fade of frame_ / 16 still leaked a DC offset or a 50 Hz hum into the band above the sensor noise.)
+  // That window holds less of the analysis window's energy (sum of w^2, w the STFT's periodic Hann window), and
+  // the noise reducer and the activity test compare a frame's power with the noise's power in full frames: the
+  // data is scaled back by the square root of the ratio, at most 4 (a window holding under 1/16 of the energy
+  // holds too little to restore), so that noise stays noise-level and a source keeps its SNR.
+  const int fade = std::min(have_, std::max(1, frame_ / 4));
+  const auto fade_weight = [&](int n) {
+    return n < have_ - fade ? 1.0 : 0.5 * (1.0 + std::cos(std::numbers::pi * (n - (have_ - fade) + 1) / (fade + 1)));
+  };
+  double kept = 0.0;
+  for (int n = 0; n < have_; ++n) {
+    const double w = (0.5 - 0.5 * std::cos(2.0 * std::numbers::pi * n / frame_)) * fade_weight(n);
+    kept += w * w;
+  }
+  const double full = 0.375 * frame_;  // the periodic Hann window's sum of squares
+  const double gain = kept > full / 16.0 ? std::sqrt(full / kept) : 4.0;
+  for (int c = 0; c < channels_; ++c) {
+    float* x = channel(c);
+    for (int n = 0; n < have_; ++n) x[n] *= static_cast<float>(gain * fade_weight(n));
+    std::fill(x + have_, x + frame_, 0.0f);
+  }
   fill(f, true);
   have_ = 0;
   fresh_ = 0;

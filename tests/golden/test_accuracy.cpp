@@ -6,6 +6,11 @@
 // "filter"). The speech-like scene and silence run on the defaults.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <vector>
+
 #include "support.hpp"
 
 using namespace earshot;
@@ -87,6 +92,60 @@ TEST(accuracy, silence_is_not_active) {
   EXPECT_LE(r["false_activity"].get<double>(), 0.05);
 }
 
+// Sensor noise alone, as a recording chain makes it (issue 14 item 3; docs/ACCURACY.md "Silence from start-up"):
+// independent white noise per channel at -60 dBFS, each channel with its own DC offset (1-6 % of full scale, as
+// uncalibrated ADCs have), a 50 Hz hum with odd harmonics on every channel alike, 10 dB below the noise, and an
+// input that ends inside a window. Frames flagged active from the first second on: at most 1 %, on every array
+// shape (their shipped configs, 48 and 16 kHz). Before the padded last frame faded its data out, the offsets' step
+// to zero at the end of the input made that frame a "source" (1 of 70 frames, over 1 %, on 3 of these 6 arrays).
+TEST(accuracy, sensor_noise_alone_is_silent_from_the_first_second_on_every_array) {
+  const auto dir = test::temp_dir("sensor_noise");
+  for (const char* name : {"paper_only.conf", "circle6.conf", "cube8.conf", "tetra4.conf", "arrays/respeaker_4mic.conf",
+                           "arrays/minidsp_uma16.conf"}) {
+    const settings s = test::config(name);
+    const double fs = s.sample_rate_hz;
+    const int nc = s.num_channels;
+    const auto n = static_cast<std::size_t>(4.513 * fs);  // the issue measured 4.5 s from start-up
+    std::mt19937 rng(17);
+    std::normal_distribution<float> white(0.0f, 0.001f);  // -60 dBFS RMS
+    std::vector<float> x(n * static_cast<std::size_t>(nc));
+    for (std::size_t i = 0; i < n; ++i) {
+      const double t = static_cast<double>(i) / fs;
+      double hum = 0.0;
+      for (int h = 1; h <= 7; h += 2) hum += std::sin(2.0 * std::numbers::pi * 50.0 * h * t) / h;
+      for (int c = 0; c < nc; ++c)
+        x[i * static_cast<std::size_t>(nc) + static_cast<std::size_t>(c)] =
+            white(rng) + 0.01f * static_cast<float>(c % 6 + 1) * (c % 2 == 0 ? 1.0f : -1.0f) +
+            static_cast<float>(0.001 / std::sqrt(10.0) * std::sqrt(2.0) * hum);
+    }
+    const std::string wav = dir + "/noise.wav", out = dir + "/out.jsonl";
+    sim::write_audio(wav, x, nc, fs);
+    std::string log;
+    ASSERT_EQ(
+        test::run_command(test::earshot_cmd() + " run --config " + test::source_path(std::string("configs/") + name) +
+                              " --input " + wav + " --output " + out + " --no-progress 2>&1",
+                          &log),
+        0)
+        << log;
+    int frames = 0, active = 0, early = 0;
+    bool padded = false;
+    for (const auto& j : test::read_lines(out)) {
+      if (j.value("type", "") != "frame") continue;
+      padded = padded || j.value("padded", false);
+      if (j["t"].get<double>() < 1.0) {
+        early += j["active"].get<bool>();
+        continue;
+      }
+      ++frames;
+      active += j["active"].get<bool>();
+    }
+    std::printf("%s: active %d of %d frames from 1 s on (%d in the first second)\n", name, active, frames, early);
+    ASSERT_TRUE(padded) << name << ": the input should end inside a window";
+    ASSERT_GE(frames, 60) << name;
+    EXPECT_LE(active, frames / 100) << name;
+  }
+}
+
 // The estimate after a jump (issue 14 item 5; docs/ACCURACY.md "The estimate after a source moves"), scored from
 // 0.3 s after each move instead of after the average's whole window, on the defaults and on two scenes that are
 // not the demo's: the hopping speech-like source (roman.conf), and the held-apart espeak-ng talker beside a
@@ -95,10 +154,9 @@ TEST(accuracy, silence_is_not_active) {
 // 32.0 degrees (now 5.2).
 TEST(accuracy, estimate_settles_within_0_3_s_of_a_jump) {
   const auto settled = [](const char* what, const std::string& config, const std::string& scene) {
-    const auto r = test::simulate_run_eval(test::temp_dir(std::string("settle_") + config),
-                                           test::source_path("configs/" + config),
-                                           test::read_text(test::source_path("scenes/" + scene)),
-                                           "--estimate-settle 0.3");
+    const auto r =
+        test::simulate_run_eval(test::temp_dir(std::string("settle_") + config), test::source_path("configs/" + config),
+                                test::read_text(test::source_path("scenes/" + scene)), "--estimate-settle 0.3");
     print(what, r);
     return r;
   };
@@ -107,7 +165,8 @@ TEST(accuracy, estimate_settles_within_0_3_s_of_a_jump) {
   EXPECT_GE(hop["estimate"]["within_10_deg"].get<double>(), 0.98);
   EXPECT_LE(hop["estimate"]["p90_deg"].get<double>(), 2.0);
   EXPECT_GE(hop["detection_rate"].get<double>(), 0.9);
-  const auto held = settled("held-apart talker and noise (cube8), settled 0.3 s", "cube8.conf", "hopping_tts_fan.scene");
+  const auto held =
+      settled("held-apart talker and noise (cube8), settled 0.3 s", "cube8.conf", "hopping_tts_fan.scene");
   EXPECT_GE(held["estimate"]["count"].get<int>(), 80);
   EXPECT_LE(held["estimate"]["p90_deg"].get<double>(), 10.0);
   EXPECT_GE(held["detection_rate"].get<double>(), 0.45);

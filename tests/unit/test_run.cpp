@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "earshot/capture/hop_framer.hpp"
+#include "earshot/dsp/fft.hpp"
 #include "earshot/io/json_lines.hpp"
 #include "earshot/run/queued_sink.hpp"
 #include "earshot/run/runner.hpp"
@@ -201,8 +202,60 @@ TEST(hop_framer, frames_on_the_hop_grid_a_gap_resumes_at_the_next_grid_point) {
   f.emit_padded(out);
   EXPECT_TRUE(out.padded);
   EXPECT_EQ(out.index, 5);
-  EXPECT_EQ(out.samples[5], 25.0f);
+  const float g = out.samples[3] / 23.0f;  // the gain that restores the window's energy (the next test)
+  EXPECT_GT(g, 1.0f);
+  EXPECT_FLOAT_EQ(out.samples[2], 22.0f * g) << "before the fade: as it came, times the gain";
+  EXPECT_FLOAT_EQ(out.samples[4], 24.0f * 0.75f * g) << "a window of 8 fades its last 8 / 4 = 2 samples";
+  EXPECT_FLOAT_EQ(out.samples[5], 25.0f * 0.25f * g);
   EXPECT_EQ(out.samples[6], 0.0f) << "zero-padded";
+}
+
+TEST(hop_framer, the_padded_frame_fades_the_data_out_instead_of_stepping_to_zero) {
+  // A DC offset (every channel) ending 40 samples into a window of 64: the last 64 / 4 = 16 samples fall
+  // smoothly towards zero on both channels alike, the ones before are untouched but for one gain, the rest is
+  // zero.
+  hop_framer f(2, 64, 32);
+  auto* const* w = f.write_pointers();
+  for (int c = 0; c < 2; ++c)
+    for (int i = 0; i < 40; ++i) w[c][i] = c == 0 ? 0.25f : -0.5f;
+  f.commit(40, 0, 0);
+  audio_frame out;
+  out.samples.assign(128, 7.0f);
+  f.emit_padded(out);
+  const float g = out.samples[0] / 0.25f;
+  for (int c = 0; c < 2; ++c) {
+    const float level = c == 0 ? 0.25f : -0.5f;
+    const float* x = out.samples.data() + 64 * c;
+    for (int i = 0; i < 24; ++i) EXPECT_FLOAT_EQ(x[i], level * g);
+    for (int i = 24; i < 40; ++i) {
+      EXPECT_LT(std::abs(x[i]), std::abs(x[i - 1])) << "channel " << c << " sample " << i;
+      EXPECT_FLOAT_EQ(x[i] / level, out.samples[static_cast<std::size_t>(i)] / 0.25f) << "the same on every channel";
+    }
+    EXPECT_LT(std::abs(x[39]), 0.02f * std::abs(level * g)) << "the last sample of the data is near zero";
+    for (int i = 40; i < 64; ++i) EXPECT_EQ(x[i], 0.0f);
+  }
+}
+
+TEST(hop_framer, the_padded_frame_keeps_the_energy_a_full_window_would_see) {
+  // A constant input through the STFT's Hann window: the padded frame's windowed energy equals a full frame's,
+  // so that the noise reducer and the activity test see noise at noise level (and a source at its SNR).
+  for (const int have : {40, 48, 60}) {
+    hop_framer f(1, 64, 32);
+    auto* const* w = f.write_pointers();
+    for (int i = 0; i < have; ++i) w[0][i] = 1.0f;
+    f.commit(static_cast<std::size_t>(have), 0, 0);
+    audio_frame out;
+    out.samples.assign(64, 0.0f);
+    f.emit_padded(out);
+    const auto hann = hann_window(64);
+    double full = 0.0, kept = 0.0;
+    for (int i = 0; i < 64; ++i) {
+      full += double{hann[static_cast<std::size_t>(i)]} * hann[static_cast<std::size_t>(i)];
+      const double v = double{out.samples[static_cast<std::size_t>(i)]} * hann[static_cast<std::size_t>(i)];
+      kept += v * v;
+    }
+    EXPECT_NEAR(kept / full, 1.0, 1e-5) << have << " samples of 64";
+  }
 }
 
 TEST(sanitize_samples, zeroes_and_counts_nan_and_counts_clipping) {
