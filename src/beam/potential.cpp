@@ -36,6 +36,7 @@ void potential_finder::process(srp_beamformer& beam, const energy_map& map, cons
     p.snr = sigma > 0.0f && std::isfinite(energy) ? energy / sigma : 0.0f;
     p.probability = source_probability(p.snr, threshold);
     p.novelty = out.count == 0 ? 1.0f : source_probability(p.snr, secondary_factor * threshold);
+    p.may_start = true;
     ++out.count;
   };
   out.count = 0;

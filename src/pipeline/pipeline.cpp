@@ -111,8 +111,9 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   // from (detect/precedence.hpp); the average, the potential sources and the tracker see the frame as it is.
   vec3 reported = rp.position;
   int reported_index = rp.grid_index;
-  if (precedence_.process(precedence_hold::frame_energy(spectra_), out.activity.active, reported, reported_index))
-    reported = norm(rp.position) * normalized(reported);  // the onset's direction, this frame's distance and sigma
+  const bool held =
+      precedence_.process(precedence_hold::frame_energy(spectra_), out.activity.active, reported, reported_index);
+  if (held) reported = norm(rp.position) * normalized(reported);  // the onset's direction, this frame's distance
   lap(stage::activity);
   vec3 est;
   const vec3 strongest = fold_.apply(grid_.points()[pk.index]);  // compared with the (folded) estimate
@@ -134,6 +135,15 @@ void pipeline::process(const audio_frame& in, frame_result& out) noexcept {
   if (settings_.tracker.enabled) {
     // After every use of this frame's correlations: the search for further sources suppresses them.
     potential_.process(*srp_, map_, rp, out.activity, out.potential);
+    // In a precedence hold the maxima away from the onset's direction are its reflections: they may still be
+    // observations of tracks that exist, but none of them starts a new one (issue 14 item 2: the tail of a door
+    // slam started a track at a wall image). No reflection arrives within a few degrees of the direct sound but
+    // at grazing incidence; 10 degrees is twice the target the held direction itself meets.
+    if (held)
+      for (int i = 0; i < out.potential.count; ++i) {
+        auto& q = out.potential.items[static_cast<std::size_t>(i)];
+        q.may_start = angle_between_deg(q.position, reported) <= precedence_hold::own_direction_deg;
+      }
     if (fold_.folds())
       for (int i = 0; i < out.potential.count; ++i)
         out.potential.items[static_cast<std::size_t>(i)].position =

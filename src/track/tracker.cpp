@@ -292,7 +292,7 @@ void tracker::associate(const potential_set& obs) noexcept {
     // False detections include, for the maxima after the first, the residues of a stronger source: the share
     // 1 - novelty of P_q (track/potential.hpp). Residues may still be an observation of a tracked source.
     fac[0] = std::max(1.0 - pq * o.novelty, 1e-12);
-    fac[1] = pq * o.novelty * new_prior_;
+    fac[1] = o.may_start ? pq * o.novelty * new_prior_ : 0.0;  // may_start: false for a slam's reflections
     double best = std::max(fac[0], fac[1]);
     for (int s = 0; s < max_sources_; ++s) {
       const filter& f = filters_[static_cast<std::size_t>(s)];

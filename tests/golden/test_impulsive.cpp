@@ -11,9 +11,11 @@
 // - precedence (issue 14 item 2): every frame in the 0.25 s after a slam's arrival reports its direction within
 //   5 degrees, the reflections of the decay notwithstanding;
 // - it leaves no lasting track: no track is reported 1 s or more after a slam's arrival (tracker.remove_after_s
-//   is 0.4 s), up to the next slam.
+//   is 0.4 s), up to the next slam; and its tail starts none: every track is first reported within 15 degrees of
+//   a slam.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -122,7 +124,18 @@ TEST(Impulsive, DoorSlamIsLocalizedAndLeavesNoLastingTrack) {
   }
   std::set<long long> ids;
   for (const auto& f : frames)
-    for (const auto& tr : f.value("tracks", json::array())) ids.insert(tr.at("id").get<long long>());
+    for (const auto& tr : f.value("tracks", json::array())) {
+      if (!ids.insert(tr.at("id").get<long long>()).second) continue;
+      // The tail starts no track (issue 14 item 2): where a track is first reported, it is at a slam. Before the
+      // hold kept reflections from starting tracks, the third slam's tail started one at a wall image 69
+      // degrees from the nearest slam.
+      double nearest = 180.0;
+      for (const auto& src : sources)
+        nearest = std::min(nearest, angle_between_deg(point_of(tr), point_of(src.at("positions")[0])));
+      std::printf("track %lld first reported at t %.3f, %.1f deg from the nearest slam\n", tr.at("id").get<long long>(),
+                  f.at("t").get<double>(), nearest);
+      EXPECT_LE(nearest, 15.0) << "track " << tr.at("id").get<long long>() << " started by a reflection";
+    }
   std::printf("door slams: %zu track ids in the run, %zu alive 1 s or more after a slam\n", ids.size(), lasting.size());
   EXPECT_TRUE(lasting.empty()) << lasting.size() << " tracks alive 1 s after a slam";
 }

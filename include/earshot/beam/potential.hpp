@@ -44,6 +44,7 @@ struct potential_source {
   float probability = 0.0f;           ///< P_q: probability of being a real source
   float novelty = 1.0f;               ///< share of P_q that may be a new source (1 for the first maximum)
   double inverse_distance_sigma = 0;  ///< 1/m: the refined distance's uncertainty (beam/peak.hpp); 0: unknown
+  bool may_start = true;              ///< false: may be an observation of a track, but starts none (a reflection)
 };
 
 struct potential_set {

@@ -10,7 +10,9 @@
 // whose energy does not fall (a sound that goes on, another that starts) ends the hold, as does hold_s.
 // A frame that rises further during the hold (an onset on the low-weight edge of the first window) moves the hold
 // to itself. Only the reported peak and refined point are held: the potential sources (the tracker's input), the
-// activity and the two-step average see each frame as it is. process() is noexcept and allocation-free.
+// activity and the two-step average see each frame as it is, except that during a hold the potential sources
+// away from the held direction may not start a track (the pipeline clears their may_start). process() is noexcept and
+// allocation-free.
 #pragma once
 
 #include "earshot/config/settings.hpp"
@@ -28,6 +30,8 @@ class precedence_hold {
 
   /// The filtered energy of a frame's spectra (what process() takes).
   static double frame_energy(const spectra& x) noexcept;
+  /// During a hold, maxima farther than this from the held direction are reflections: they start no track.
+  static constexpr double own_direction_deg = 10.0;
 
  private:
   double rise_ratio_ = 10.0;
