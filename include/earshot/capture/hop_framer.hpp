@@ -33,7 +33,8 @@ class hop_framer {
   /// Copies the complete window into f (index, first sample, gap flag), returns the stamp of its last sample, and
   /// slides the window on by one hop.
   std::int64_t emit(audio_frame& f) noexcept;
-  /// The last, zero-padded frame holding the samples no frame holds yet (at the end of the input).
+  /// The last frame, holding the samples no frame holds yet (at the end of the input): its data faded out over
+  /// the last frame / 4 samples and scaled back to a full Hann window's energy, then zero-padded.
   std::int64_t emit_padded(audio_frame& f) noexcept;
 
  private:
