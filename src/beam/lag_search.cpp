@@ -117,6 +117,8 @@ lag_search::lag_search(const sphere_grid& grid, const tdoa_table& tdoa, const la
   bound_.assign(cells, 0.0f);
   order_.resize(cells);
   key_.resize(cells);
+  key_swap_.resize(cells);
+  counts_.resize(4 * 256);
 }
 
 void lag_search::map(const float* rows, float scale, float* out) const noexcept {
@@ -144,19 +146,36 @@ int lag_search::best(const float* rows, int k, hit* out) noexcept {
   const std::size_t per_cell = std::max<std::size_t>(1, point_.size() / cells);
   const std::size_t cap =
       std::min(cells, std::max(static_cast<std::size_t>(max_cells_), 2 * static_cast<std::size_t>(k) / per_cell + 1));
-  // The cells by decreasing bound, ties lower index first, as one integer comparison: each cell's key holds its
-  // bound's bits turned into an unsigned number that orders as the float does, above the complement of its index.
-  // The keys make a heap, and order_ takes the cells from it only as far as the search goes (often a few cells).
-  for (std::size_t c = 0; c < cells; ++c)
-    key_[c] = std::uint64_t{ordered_bits(bound_[c])} << 32 | (0xffffffffu - static_cast<std::uint32_t>(c));
-  std::make_heap(key_.begin(), key_.end());
-  std::size_t taken = 0;
-  auto take = [&](std::size_t upto) noexcept {  // order_[0 .. upto] ready
-    for (; taken <= upto; ++taken) {
-      std::pop_heap(key_.begin(), key_.end() - static_cast<std::ptrdiff_t>(taken));
-      order_[taken] = 0xffffffffu - static_cast<std::uint32_t>(key_[cells - 1 - taken]);
+  // The cells by decreasing bound, ties lower index first: a stable radix sort (four passes of 8 bits, least
+  // significant first) of each cell's bound bits turned into an unsigned number that orders as the float does,
+  // complemented, on the cells in index order. Branch-free, and cheaper than a heap even when the search takes
+  // only a few cells; passes whose byte is the same for every cell are skipped.
+  std::uint32_t* counts = counts_.data();
+  std::fill(counts_.begin(), counts_.end(), 0u);
+  for (std::size_t c = 0; c < cells; ++c) {
+    const std::uint32_t d = ~ordered_bits(bound_[c]);
+    key_[c] = std::uint64_t{d} << 32 | static_cast<std::uint32_t>(c);
+    ++counts[d & 0xff];
+    ++counts[256 + (d >> 8 & 0xff)];
+    ++counts[512 + (d >> 16 & 0xff)];
+    ++counts[768 + (d >> 24)];
+  }
+  std::uint64_t* from = key_.data();
+  std::uint64_t* to = key_swap_.data();
+  for (int pass = 0; pass < 4; ++pass) {
+    std::uint32_t* h = counts + 256 * pass;
+    const int shift = 32 + 8 * pass;
+    if (h[from[0] >> shift & 0xff] == cells) continue;  // every cell has this byte: already in order
+    std::uint32_t sum = 0;
+    for (int b = 0; b < 256; ++b) {
+      const std::uint32_t n = h[b];
+      h[b] = sum;
+      sum += n;
     }
-  };
+    for (std::size_t c = 0; c < cells; ++c) to[h[from[c] >> shift & 0xff]++] = from[c];
+    std::swap(from, to);
+  }
+  for (std::size_t c = 0; c < cells; ++c) order_[c] = static_cast<std::uint32_t>(from[c]);
   int count = 0;
   auto better = [](const hit& a, const hit& b) {
     return a.energy > b.energy || (a.energy == b.energy && a.index < b.index);
@@ -164,7 +183,6 @@ int lag_search::best(const float* rows, int k, hit* out) noexcept {
   std::size_t i = 0;
   exact_ = false;
   for (; i < cap; ++i) {
-    take(i);
     const std::uint32_t c = order_[i];
     if (count == k && bound_[c] + slack < out[k - 1].energy) {
       exact_ = true;
@@ -172,21 +190,22 @@ int lag_search::best(const float* rows, int k, hit* out) noexcept {
     }
     const std::uint32_t end = cell_begin_[c + 1];
     float e[4];
-    for (std::uint32_t m = cell_begin_[c]; m < end; ++m) {
-      const std::uint32_t slot = (m - cell_begin_[c]) % 4;
-      if (slot == 0) member_energies(rows, m, std::min<std::uint32_t>(4, end - m), e);
-      const hit h{point_[m], e[slot]};
-      if (count == k && !better(h, out[k - 1])) continue;
-      int j = count < k ? count++ : k - 1;
-      while (j > 0 && better(h, out[j - 1])) {
-        out[j] = out[j - 1];
-        --j;
+    for (std::uint32_t m = cell_begin_[c]; m < end; m += 4) {
+      const std::uint32_t n = std::min<std::uint32_t>(4, end - m);
+      member_energies(rows, m, n, e);
+      for (std::uint32_t j = 0; j < n; ++j) {
+        const hit h{point_[m + j], e[j]};
+        if (count == k && !better(h, out[k - 1])) continue;
+        int at = count < k ? count++ : k - 1;
+        while (at > 0 && better(h, out[at - 1])) {
+          out[at] = out[at - 1];
+          --at;
+        }
+        out[at] = h;
       }
-      out[j] = h;
     }
   }
   evaluated_ = static_cast<int>(i);
-  if (i < cells) take(i);
   if (i == cells || (i < cells && count == k && bound_[order_[i]] + slack < out[k - 1].energy)) exact_ = true;
   return count;
 }

@@ -70,8 +70,9 @@ class lag_search {
   std::vector<std::uint32_t> range_a_, range_b_;  // pairs x cells: the two sparse-table reads of the interval
   std::vector<float> table_;                      // levels x pairs x row: range maxima over 2^level lags
   std::vector<float> bound_;                      // cells
-  std::vector<std::uint32_t> order_;              // cells, by decreasing bound (those best() took)
-  std::vector<std::uint64_t> key_;                // cells: bound and index as one sort key
+  std::vector<std::uint32_t> order_;              // cells, by decreasing bound (ties: lower index first)
+  std::vector<std::uint64_t> key_, key_swap_;     // cells: complemented ordered bound bits above the index
+  std::vector<std::uint32_t> counts_;             // 4 x 256: the radix sort's byte counts
   bool exact_ = true;
   int evaluated_ = 0;
   // Four consecutive members' energies, each summed over the pairs in the same order as member_energy (the
