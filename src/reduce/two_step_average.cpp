@@ -7,6 +7,7 @@
 
 namespace earshot {
 
+
 two_step_average::two_step_average(const settings& s, const sphere_grid& grid)
     : grid_(grid),
       fold_(s.mics_array_frame(), s.hemisphere),
@@ -16,7 +17,8 @@ two_step_average::two_step_average(const settings& s, const sphere_grid& grid)
       history_(static_cast<std::size_t>(n_) * width_, 0.0f),
       sum_(width_, 0.0),
       order_(grid.num_points()),
-      best_(grid.num_points()) {}
+      best_(grid.num_points()),
+      same_place_cos_(std::cos(deg_to_rad(jump_angle_deg))) {}
 
 two_step_average::two_step_average(const settings& s, const sphere_grid& grid, std::size_t row_values)
     : grid_(grid),
@@ -29,7 +31,8 @@ two_step_average::two_step_average(const settings& s, const sphere_grid& grid, s
       sum_rows_(width_, 0.0f),
       hits_(std::min(grid.num_points(), static_cast<std::size_t>(l_) + 1)),
       order_(hits_.size()),
-      best_(hits_.size()) {}
+      best_(hits_.size()),
+      same_place_cos_(std::cos(deg_to_rad(jump_angle_deg))) {}
 
 bool two_step_average::add(const float* values, float scale, vec3 strongest, const activity_result& act) noexcept {
   float* slot = history_.data() + static_cast<std::size_t>(next_) * width_;
@@ -168,13 +171,29 @@ vec3 two_step_average::rows_estimate(lag_search& search) noexcept {
   return weighted_mean(kept);
 }
 
-vec3 two_step_average::weighted_mean(std::size_t kept) const noexcept {
+std::size_t two_step_average::keep_best_maximum(std::size_t kept) noexcept {
+  // Best first: a point stays when it lies within jump_angle_deg of the best one (what a restart calls the same
+  // place), so a second maximum, another talker or a fan, does not pull the mean to a place between them.
+  std::size_t out = 0;
+  vec3 first{};
+  for (std::size_t i = 0; i < kept; ++i) {
+    const vec3 d = normalized(fold_.apply(grid_.points()[order_[i]]));
+    if (out == 0) first = d;
+    else if (dot(d, first) < same_place_cos_) continue;
+    order_[out] = order_[i];
+    best_[out] = best_[i];
+    ++out;
+  }
+  return out;
+}
+
+vec3 two_step_average::weighted_mean(std::size_t kept) noexcept {
   // Each point in the half a flat or straight array reports (core/fold.hpp): the best points of a line array
   // lie on a circle about it, whose plain mean would be a point on the line. Energy weights above the first
   // point left out: eq. (4) dropped the constant K, and the weights should not
   // depend on it (with K kept, the l weights would be nearly equal and the mean drift towards the centre).
   const double base = kept > static_cast<std::size_t>(l_) ? best_[static_cast<std::size_t>(l_)] : 0.0;
-  kept = std::min(kept, static_cast<std::size_t>(l_));
+  kept = keep_best_maximum(std::min(kept, static_cast<std::size_t>(l_)));
   double total = 0;
   vec3 acc{};
   for (std::size_t i = 0; i < kept; ++i) {

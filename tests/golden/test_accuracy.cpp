@@ -92,7 +92,7 @@ TEST(accuracy, silence_is_not_active) {
 // not the demo's: the hopping speech-like source (roman.conf), and the held-apart espeak-ng talker beside a
 // pink-noise source in a smaller room (cube8.conf). Before the restart looked for the new place in the window's own
 // energies (an SNR gate instead): hopping speech within 10 degrees 0.955 (now 0.991), the held-apart scene p90
-// 32.0 degrees (now 5.2).
+// 32.0 degrees (5.2 with it; 4.55 once the mean position was kept to the best point's own place).
 TEST(accuracy, estimate_settles_within_0_3_s_of_a_jump) {
   const auto settled = [](const char* what, const std::string& config, const std::string& scene) {
     const auto r = test::simulate_run_eval(test::temp_dir(std::string("settle_") + config),
@@ -109,6 +109,7 @@ TEST(accuracy, estimate_settles_within_0_3_s_of_a_jump) {
   EXPECT_GE(hop["detection_rate"].get<double>(), 0.9);
   const auto held = settled("held-apart talker and noise (cube8), settled 0.3 s", "cube8.conf", "hopping_tts_fan.scene");
   EXPECT_GE(held["estimate"]["count"].get<int>(), 80);
-  EXPECT_LE(held["estimate"]["p90_deg"].get<double>(), 10.0);
+  EXPECT_LE(held["estimate"]["p90_deg"].get<double>(), 6.0);  // 4.55 since the mean keeps to the best point's place
+  EXPECT_GE(held["estimate"]["within_10_deg"].get<double>(), 0.9);  // 0.922 (0.911 before)
   EXPECT_GE(held["detection_rate"].get<double>(), 0.45);
 }

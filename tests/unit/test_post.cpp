@@ -33,11 +33,17 @@ TEST(post, two_step_average_is_null_until_n_frames_then_weights_the_l_best) {
   const sphere_grid g(s.radii_m, s.recursion_depth);
   two_step_average avg(s, g);
   energy_map m(g.num_points());
-  // Points 5 and 9 are the best two, the third best (point 20) sets the baseline: weights 0.6 - 0.2 and
-  // 0.4 - 0.2, so the estimate is (2/3) p5 + (1/3) p9.
+  // Point 5 and its nearest neighbour q are the best two, the third best (point 20) sets the baseline: weights
+  // 0.6 - 0.2 and 0.4 - 0.2, so the estimate is (2/3) p5 + (1/3) pq. (Both in one place: points over
+  // jump_angle_deg from the best are not averaged, next test.)
+  std::size_t q = 0;
+  for (std::size_t p = 0; p < g.points_per_sphere(); ++p)  // on point 5's sphere
+    if (p != 5 && p != 20 && angle_between_deg(g.points()[p], g.points()[5]) < angle_between_deg(g.points()[q], g.points()[5]))
+      q = p;
+  ASSERT_LT(angle_between_deg(g.points()[q], g.points()[5]), two_step_average::jump_angle_deg);
   std::fill(m.values.begin(), m.values.end(), 0.0f);
   m.values[5] = 0.6f;
-  m.values[9] = 0.4f;
+  m.values[q] = 0.4f;
   m.values[20] = 0.2f;
   bool has = true;
   vec3 est;
@@ -47,7 +53,7 @@ TEST(post, two_step_average_is_null_until_n_frames_then_weights_the_l_best) {
   EXPECT_FALSE(has);
   avg.process(m, g.points()[find_peak(m).index], activity_result{true, 1.0f, 10.0f, 0.0f}, has, est);
   ASSERT_TRUE(has);
-  const vec3 expected = (2.0 / 3.0) * g.points()[5] + (1.0 / 3.0) * g.points()[9];
+  const vec3 expected = (2.0 / 3.0) * g.points()[5] + (1.0 / 3.0) * g.points()[q];
   EXPECT_NEAR(norm(est - expected), 0.0, 1e-6);
   // After n frames of another map, the old one is forgotten entirely.
   std::fill(m.values.begin(), m.values.end(), 0.0f);
@@ -72,6 +78,37 @@ vec3 feed(two_step_average& avg, const sphere_grid& g, std::size_t at, int frame
   return est;
 }
 }  // namespace
+
+TEST(post, two_step_average_weights_only_the_best_points_own_place) {
+  // Two sources in the window, far apart (two talkers, or a talker and a fan): the l best points hold both
+  // places, and their weighted mean would be a place between them, where nobody is. Only the points within
+  // jump_angle_deg of the best one are averaged; a near neighbour still is.
+  settings s = small();
+  s.average_frames = 1;
+  s.average_points = 3;
+  const sphere_grid g(s.radii_m, s.recursion_depth);
+  std::size_t far = 0, near = 1;
+  for (std::size_t p = 0; p < g.points_per_sphere(); ++p) {
+    const double a = angle_between_deg(g.points()[p], g.points()[0]);
+    if (a > angle_between_deg(g.points()[far], g.points()[0])) far = p;
+    if (p > 0 && a < angle_between_deg(g.points()[near], g.points()[0])) near = p;
+  }
+  ASSERT_GT(angle_between_deg(g.points()[far], g.points()[0]), two_step_average::jump_angle_deg);
+  ASSERT_LT(angle_between_deg(g.points()[near], g.points()[0]), two_step_average::jump_angle_deg);
+  energy_map m(g.num_points());
+  std::fill(m.values.begin(), m.values.end(), 0.0f);
+  m.values[0] = 1.0f;     // weight 1 - 0.1
+  m.values[far] = 0.9f;   // the other source: weight 0.8 without the rule
+  m.values[near] = 0.4f;  // weight 0.3
+  m.values[g.points_per_sphere() + 7] = 0.1f;  // the first point left out: the baseline
+  two_step_average avg(s, g);
+  bool has = false;
+  vec3 est;
+  avg.process(m, g.points()[0], activity_result{true, 1.0f, 10.0f, 0.0f}, has, est);
+  ASSERT_TRUE(has);
+  const vec3 expected = (0.9 / 1.2) * g.points()[0] + (0.3 / 1.2) * g.points()[near];
+  EXPECT_NEAR(norm(est - expected), 0.0, 1e-6);
+}
 
 TEST(post, two_step_average_follows_a_jump_within_jump_frames_and_not_stray_frames) {
   settings s = small();

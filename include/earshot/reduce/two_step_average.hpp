@@ -11,6 +11,9 @@
 // keeps only the frames from the first of them and grows back to n, so the estimate follows a jump within
 // jump_frames to jump_span_frames hops instead of trailing it for up to n (docs/decisions.md, "The estimate
 // after a jump").
+// The mean position is taken over those of the l best points that lie within jump_angle_deg of the best one:
+// with two sources in the window (two talkers, a talker and a fan) the l best points hold both places, and
+// their mean would be a place between them (docs/decisions.md, "The estimate after a jump").
 // process() is noexcept and allocation-free.
 #pragma once
 
@@ -64,6 +67,7 @@ class two_step_average {
   std::vector<lag_search::hit> hits_;
   std::vector<std::uint32_t> order_;  // the best points, best first
   std::vector<double> best_;          // their summed energies
+  double same_place_cos_;             // cos(jump_angle_deg)
   struct recent_frame {
     vec3 strongest;      // the frame's strongest point
     std::int64_t frame;  // its number (frames_ when it came)
@@ -87,7 +91,9 @@ class two_step_average {
   double point_energy(const lag_search* search, std::size_t p, int from, int to) const noexcept;
   vec3 map_estimate() noexcept;
   vec3 rows_estimate(lag_search& search) noexcept;
-  vec3 weighted_mean(std::size_t kept) const noexcept;  // from order_ and best_ (kept of them, l + 1 at most)
+  // Of order_'s first `kept` (best first), those within jump_angle_deg of the best, moved to the front; how many.
+  std::size_t keep_best_maximum(std::size_t kept) noexcept;
+  vec3 weighted_mean(std::size_t kept) noexcept;  // from order_ and best_ (kept of them, l + 1 at most)
 };
 
 }  // namespace earshot
