@@ -168,7 +168,21 @@ TEST(accuracy, estimate_settles_within_0_3_s_of_a_jump) {
   const auto held =
       settled("held-apart talker and noise (cube8), settled 0.3 s", "cube8.conf", "hopping_tts_fan.scene");
   EXPECT_GE(held["estimate"]["count"].get<int>(), 80);
-  EXPECT_LE(held["estimate"]["p90_deg"].get<double>(), 6.0);  // 4.55 since the mean keeps to the best point's place
-  EXPECT_GE(held["estimate"]["within_10_deg"].get<double>(), 0.9);  // 0.922 (0.911 before)
+  // p90 4.55 and within 10 degrees 0.922 since the mean keeps to the best point's place (0.911 before); 3.80 and
+  // 0.978 since the restart needs 3 active frames, not 4.
+  EXPECT_LE(held["estimate"]["p90_deg"].get<double>(), 5.0);
+  EXPECT_GE(held["estimate"]["within_10_deg"].get<double>(), 0.95);
   EXPECT_GE(held["detection_rate"].get<double>(), 0.45);
+  // The same scene on roman (the scene the 3-frame restart was chosen on: 0.860 -> 0.925), and on cube8 a scene
+  // held apart from both changes (scenes/held_apart/hopping_tts_office.scene: 0.892 -> 0.933, p90 20.1 -> 2.6).
+  const auto roman = settled("talker and noise (roman), settled 0.3 s", "roman.conf", "hopping_tts_fan.scene");
+  EXPECT_GE(roman["estimate"]["count"].get<int>(), 80);
+  EXPECT_GE(roman["estimate"]["within_10_deg"].get<double>(), 0.9);
+  EXPECT_GE(roman["detection_rate"].get<double>(), 0.45);
+  const auto office = settled("held-apart office talker (cube8), settled 0.3 s", "cube8.conf",
+                              "held_apart/hopping_tts_office.scene");
+  EXPECT_GE(office["estimate"]["count"].get<int>(), 80);
+  EXPECT_LE(office["estimate"]["p90_deg"].get<double>(), 5.0);
+  EXPECT_GE(office["estimate"]["within_10_deg"].get<double>(), 0.9);
+  EXPECT_GE(office["detection_rate"].get<double>(), 0.4);
 }

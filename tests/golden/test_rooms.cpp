@@ -127,9 +127,11 @@ TEST(Rooms, TalkerWinsOverAFanWithNoiseReduction) {
   EXPECT_GE(talker_wins(dir, true, "rt05_fan2_talker.scene"), 0.8);
   // Without noise reduction the fan wins: measured 0.012 with the band to 8 kHz, 0.131 with it to 16 kHz (the
   // talker's fricatives above 8 kHz, where the fan is weak, take some frames back), 0.2625 since the average
-  // restarts its window on a jump (the talker's strong onsets now take the estimate back for a while). The bound
-  // says the fan still wins most frames without noise reduction, against 0.957 with it.
-  EXPECT_LE(talker_wins(dir, false, "rt05_fan6_talker.scene"), 0.4);
+  // restarts its window on a jump (the talker's strong onsets now take the estimate back for a while), 0.4125
+  // since the restart needs 3 active frames, not 4 (2026-12-25: the estimate follows a talker sooner, with or
+  // without noise reduction). The bound says what the control is for: the fan still wins most frames without
+  // noise reduction (the talker under half), against 0.957 with it.
+  EXPECT_LT(talker_wins(dir, false, "rt05_fan6_talker.scene"), 0.5);
 }
 
 }  // namespace

@@ -36,7 +36,7 @@ namespace earshot {
 /// the map path up to float round-off (the sums are taken in a different order).
 class two_step_average {
  public:
-  static constexpr int jump_frames = 4;
+  static constexpr int jump_frames = 3;
   static constexpr double jump_angle_deg = 25.0;
   static constexpr double jump_spread_deg = 12.0;
   static constexpr double jump_new_ratio = 1.5;
