@@ -45,54 +45,6 @@ std::uint32_t ordered_bits(float x) noexcept {
   return (u & 0x80000000u) != 0 ? ~u : u | 0x80000000u;
 }
 
-// For each of the first n directions, the index of the coarse direction (one of the first `coarse`) with the
-// largest dot product, the lowest index among equal ones: what a scan of all coarse directions in index order
-// keeping the first strict maximum gives, with the same dot products. The coarse directions are sorted by z and
-// searched outwards from the direction's z; a coarse c with dot(u, c) >= best lies within
-// |u - c| = sqrt(|u|^2 + |c|^2 - 2 dot(u, c)) of u, so within that of its z, and the search stops past it on both
-// sides (with a margin far above the rounding of the dot products).
-std::vector<std::uint32_t> nearest_coarse(const std::vector<vec3>& dirs, std::size_t n, std::size_t coarse) {
-  std::vector<std::uint32_t> nearest(n, 0);
-  if (coarse == 0) return nearest;
-  std::vector<std::uint32_t> by_z(coarse);
-  for (std::size_t c = 0; c < coarse; ++c) by_z[c] = static_cast<std::uint32_t>(c);
-  std::sort(by_z.begin(), by_z.end(), [&](std::uint32_t a, std::uint32_t b) {
-    return dirs[a].z < dirs[b].z || (dirs[a].z == dirs[b].z && a < b);
-  });
-  std::vector<double> z(coarse);
-  double coarse_norm2 = 0;
-  for (std::size_t i = 0; i < coarse; ++i) {
-    z[i] = dirs[by_z[i]].z;
-    coarse_norm2 = std::max(coarse_norm2, dot(dirs[by_z[i]], dirs[by_z[i]]));
-  }
-  constexpr double margin = 1e-9;
-  for (std::size_t k = 0; k < n; ++k) {
-    const vec3 u = dirs[k];
-    const double norms = dot(u, u) + coarse_norm2;
-    double best = -2, reach = 1e300;
-    std::uint32_t arg = 0;
-    auto visit = [&](std::size_t i) {
-      const std::uint32_t c = by_z[i];
-      const double d = dot(u, dirs[c]);
-      if (d > best || (d == best && c < arg)) {
-        best = d, arg = c;
-        reach = std::sqrt(std::max(0.0, norms - 2.0 * best)) + margin;
-      }
-    };
-    std::size_t hi = static_cast<std::size_t>(std::lower_bound(z.begin(), z.end(), u.z) - z.begin()), lo = hi;
-    for (;;) {
-      const bool down = lo > 0 && u.z - z[lo - 1] <= reach, up = hi < coarse && z[hi] - u.z <= reach;
-      if (!down && !up) break;
-      if (down && (!up || u.z - z[lo - 1] <= z[hi] - u.z))
-        visit(--lo);
-      else
-        visit(hi++);
-    }
-    nearest[k] = arg;
-  }
-  return nearest;
-}
-
 }  // namespace
 
 lag_layout::lag_layout(const tdoa_table& tdoa, int up_factor)
@@ -107,7 +59,14 @@ lag_search::lag_search(const sphere_grid& grid, const tdoa_table& tdoa, const la
   int depth = 0;
   while (static_cast<std::size_t>(10 * (1ull << (2 * depth)) + 2) < per_sphere) ++depth;
   const std::size_t coarse = depth >= 2 ? 10 * (1ull << (2 * (depth - 2))) + 2 : std::min<std::size_t>(12, per_sphere);
-  const std::vector<std::uint32_t> nearest = nearest_coarse(grid.directions(), per_sphere, coarse);
+  std::vector<std::uint32_t> nearest(per_sphere);
+  for (std::size_t k = 0; k < per_sphere; ++k) {
+    double best = -2;
+    for (std::size_t c = 0; c < coarse; ++c) {
+      const double d = dot(grid.directions()[k], grid.directions()[c]);
+      if (d > best) best = d, nearest[k] = static_cast<std::uint32_t>(c);
+    }
+  }
   const std::size_t cells = grid.num_spheres() * coarse;
   std::vector<std::uint32_t> count(cells, 0);
   for (std::size_t p = 0; p < grid.num_points(); ++p)
