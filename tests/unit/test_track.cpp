@@ -104,6 +104,66 @@ TEST(track_rng, repeats_with_a_seed_and_is_standard_normal) {
   }
 }
 
+// The ziggurat against the standard normal over 4 * 10^6 draws. Every tolerance is 5 standard errors of the
+// sampled statistic (binomial for fractions), so a wrong table, a wrong wedge test or a missing tail fails.
+TEST(track_rng, ziggurat_normal_matches_the_standard_normal) {
+  track_rng g(11);
+  const int n = 4000000;
+  const double sn = static_cast<double>(n);
+  const auto upper = [](double a) { return 0.5 * std::erfc(a / std::sqrt(2.0)); };  // P(Z > a)
+  const auto tol = [&](double p) { return 5.0 * std::sqrt(p * (1.0 - p) / sn); };
+  const int bins = 32;  // width 0.25 over [-4, 4)
+  std::vector<double> hist(bins, 0.0);
+  double sum = 0, sq = 0, positive = 0, above2 = 0, below2 = 0, beyond3 = 0, tail = 0, tail_far = 0;
+  const double r = track_rng::tail_start;
+  for (int i = 0; i < n; ++i) {
+    const double v = g.normal();
+    ASSERT_TRUE(std::isfinite(v));
+    sum += v;
+    sq += v * v;
+    positive += v > 0;
+    above2 += v > 2;
+    below2 += v < -2;
+    beyond3 += std::abs(v) > 3;
+    tail += std::abs(v) > r;  // only the tail path returns these
+    tail_far += std::abs(v) > r + 0.5;
+    if (v >= -4 && v < 4) hist[static_cast<std::size_t>((v + 4) * 4)] += 1;
+  }
+  EXPECT_NEAR(sum / sn, 0.0, 5.0 / std::sqrt(sn));
+  EXPECT_NEAR(sq / sn, 1.0, 5.0 * std::sqrt(2.0 / sn));
+  EXPECT_NEAR(positive / sn, 0.5, tol(0.5));
+  EXPECT_NEAR(above2 / sn, upper(2), tol(upper(2)));
+  EXPECT_NEAR(below2 / sn, upper(2), tol(upper(2)));
+  EXPECT_NEAR((above2 - below2) / sn, 0.0, 5.0 * std::sqrt(2.0 * upper(2) / sn));
+  EXPECT_NEAR(beyond3 / sn, 2 * upper(3), tol(2 * upper(3)));
+  EXPECT_GT(tail, 0.0);
+  EXPECT_NEAR(tail / sn, 2 * upper(r), tol(2 * upper(r)));
+  // Within the tail, the fall beyond r + 0.5 (about 17 % of the tail, so the tail is not just r + small).
+  const double far = upper(r + 0.5) / upper(r);
+  EXPECT_NEAR(tail_far / tail, far, 5.0 * std::sqrt(far * (1 - far) / tail));
+  for (int b = 0; b < bins; ++b) {
+    const double lo = -4 + 0.25 * b, p = upper(lo) - upper(lo + 0.25);
+    EXPECT_NEAR(hist[static_cast<std::size_t>(b)] / sn, p, tol(p)) << "bin [" << lo << ", " << lo + 0.25 << ")";
+  }
+}
+
+// The layers' recursion closes at the peak: the top layer (inner edge 0) has the same area as the others, the base
+// rectangle's area is layer_area, and the edges fall from tail_start to the peak.
+TEST(track_rng, ziggurat_layers_have_equal_areas) {
+  const track_rng g(1);
+  const auto f = [](double x) { return std::exp(-0.5 * x * x); };
+  const double a = track_rng::layer_area;
+  EXPECT_NEAR(g.edge(0) * f(track_rng::tail_start), a, 1e-6 * a);
+  EXPECT_NEAR(g.edge(1), track_rng::tail_start, 1e-6);
+  for (int i = 1; i + 1 < track_rng::layers; ++i) {
+    EXPECT_LT(g.edge(i + 1), g.edge(i));
+    EXPECT_NEAR(g.edge(i) * (f(g.edge(i + 1)) - f(g.edge(i))), a, 1e-4 * a) << "layer " << i;
+  }
+  const double top = g.edge(track_rng::layers - 1);
+  EXPECT_GT(top, 0.0);
+  EXPECT_NEAR(top * (1.0 - f(top)), a, 1e-5 * a);
+}
+
 TEST(potential, probability_is_a_logistic_in_snr_around_the_threshold) {
   EXPECT_LT(source_probability(1.0f, 6.0f), 0.01f);  // noise alone
   EXPECT_NEAR(source_probability(6.0f, 6.0f), 0.5f, 1e-6f);
