@@ -7,7 +7,6 @@
 
 namespace earshot {
 
-
 two_step_average::two_step_average(const settings& s, const sphere_grid& grid)
     : grid_(grid),
       fold_(s.mics_array_frame(), s.hemisphere),
@@ -178,8 +177,10 @@ std::size_t two_step_average::keep_best_maximum(std::size_t kept) noexcept {
   vec3 first{};
   for (std::size_t i = 0; i < kept; ++i) {
     const vec3 d = normalized(fold_.apply(grid_.points()[order_[i]]));
-    if (out == 0) first = d;
-    else if (dot(d, first) < same_place_cos_) continue;
+    if (out == 0)
+      first = d;
+    else if (dot(d, first) < same_place_cos_)
+      continue;
     order_[out] = order_[i];
     best_[out] = best_[i];
     ++out;
