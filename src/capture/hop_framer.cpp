@@ -6,9 +6,9 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
-#include <numbers>
 
 #include "earshot/capture/frame_source.hpp"
+#include "earshot/dsp/fft.hpp"
 
 namespace earshot {
 
@@ -98,12 +98,10 @@ std::int64_t hop_framer::emit_padded(audio_frame& f) noexcept {
   // data is scaled back by the square root of the ratio, at most 4 (a window holding under 1/16 of the energy
   // holds too little to restore), so that noise stays noise-level and a source keeps its SNR.
   const int fade = std::min(have_, std::max(1, frame_ / 4));
-  const auto fade_weight = [&](int n) {
-    return n < have_ - fade ? 1.0 : 0.5 * (1.0 + std::cos(std::numbers::pi * (n - (have_ - fade) + 1) / (fade + 1)));
-  };
+  const auto fade_weight = [&](int n) { return n < have_ - fade ? 1.0 : raised_cosine_ramp(have_ - 1 - n, fade); };
   double kept = 0.0;
   for (int n = 0; n < have_; ++n) {
-    const double w = (0.5 - 0.5 * std::cos(2.0 * std::numbers::pi * n / frame_)) * fade_weight(n);
+    const double w = hann_weight(static_cast<std::size_t>(n), static_cast<std::size_t>(frame_)) * fade_weight(n);
     kept += w * w;
   }
   const double full = 0.375 * frame_;  // the periodic Hann window's sum of squares

@@ -7,7 +7,6 @@
 #include <cstring>
 #include <mutex>
 #include <new>
-#include <numbers>
 
 namespace earshot {
 
@@ -107,9 +106,7 @@ void inverse_real_fft::execute() noexcept { fftwf_execute(static_cast<fftwf_plan
 
 std::unique_ptr<float[]> hann_window(std::size_t n) {
   auto w = std::make_unique<float[]>(n);
-  for (std::size_t i = 0; i < n; ++i)
-    w[i] = static_cast<float>(0.5 -
-                              0.5 * std::cos(2.0 * std::numbers::pi * static_cast<double>(i) / static_cast<double>(n)));
+  for (std::size_t i = 0; i < n; ++i) w[i] = static_cast<float>(hann_weight(i, n));
   return w;
 }
 

@@ -4,7 +4,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <numbers>
+
+#include "earshot/dsp/fft.hpp"
 
 namespace earshot {
 
@@ -26,8 +27,7 @@ band_filter::band_filter(const settings& s)
     float g = 0.0f;
     if (k >= band_.first && k <= band_.last) {
       const int from_edge = std::min(k - band_.first, band_.last - k);
-      g = from_edge >= ramp ? 1.0f
-                            : static_cast<float>(0.5 - 0.5 * std::cos(std::numbers::pi * (from_edge + 1) / (ramp + 1)));
+      g = from_edge >= ramp ? 1.0f : static_cast<float>(raised_cosine_ramp(from_edge, ramp));
     }
     gains_[static_cast<std::size_t>(k)] = g;
   }

@@ -5,8 +5,10 @@
 // Sizes: a real transform of n samples has n/2 + 1 complex bins.
 #pragma once
 
+#include <cmath>
 #include <cstddef>
 #include <memory>
+#include <numbers>
 #include <span>
 
 #include "earshot/core/complex.hpp"
@@ -81,6 +83,17 @@ class inverse_real_fft {
   fft_buffer<float> out_;
   void* plan_ = nullptr;
 };
+
+/// Sample i of the periodic Hann window of length n (what hann_window holds, in double).
+inline double hann_weight(std::size_t i, std::size_t n) noexcept {
+  return 0.5 - 0.5 * std::cos(2.0 * std::numbers::pi * static_cast<double>(i) / static_cast<double>(n));
+}
+
+/// Step `step` (0 .. length - 1) of a raised-cosine ramp rising from 0 to 1 over `length` steps, both ends
+/// excluded: 0.5 - 0.5 cos(pi (step + 1) / (length + 1)).
+inline double raised_cosine_ramp(int step, int length) noexcept {
+  return 0.5 - 0.5 * std::cos(std::numbers::pi * (step + 1) / (length + 1));
+}
 
 /// Periodic Hann window of length n.
 std::unique_ptr<float[]> hann_window(std::size_t n);
