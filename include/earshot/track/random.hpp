@@ -46,8 +46,6 @@ class track_rng {
 
   /// Uniform in [0, 1).
   double uniform() noexcept { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
-  /// Uniform in [-1, 1), single precision.
-  float symmetric_float() noexcept { return static_cast<float>(next() >> 40) * 0x1.0p-23f - 1.0f; }
 
   /// Standard normal by the ziggurat. One 64-bit draw gives the layer (low 7 bits), the sign (bit 32) and a 31-bit
   /// magnitude (bits 33-63), independent bits; about 97.2 % of draws return from the first comparison (the sum over
